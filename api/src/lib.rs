@@ -1,0 +1,17 @@
+//! Wire types shared by the Wayfinder wearable (`wayfinder-edge`) and the
+//! building server (`wayfinder-server`).
+//!
+//! - [`building`]: the building file format `wayfinder-building/1`
+//!   (`shared/spec/building-format.md`), parsed and validated in full.
+//! - [`cue`]: the haptic cues and their vest wire values.
+//! - [`samples`]: the sample buildings shipped with the project.
+//!
+//! Frames and units follow the spec: metres, degrees at the file boundary,
+//! building frame x east, y north, z up, origin at the GPS anchor.
+
+pub mod building;
+pub mod cue;
+pub mod samples;
+
+pub use building::{Building, BuildingError, Level, Poi, PoiKind};
+pub use cue::Cue;

@@ -1,0 +1,600 @@
+//! The `wayfinder-edge` subcommands.
+//!
+//! - `render`: one RGB-D view of a building from a standing position.
+//! - `record`: a simulated walk between two POIs, as a TUM RGB-D folder.
+//! - `bench`: times the hot stages on this machine.
+//! - `demo`: shows what the system can do, with no setup.
+//!
+//! Buildings are files in the `wayfinder-building/1` format, or the name of a
+//! built-in sample (`office`, `mobility-course`).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use nalgebra::{Vector2, Vector3};
+use wayfinder_api::building::Building;
+use wayfinder_api::samples;
+
+use crate::camera::{Intrinsics, Mount, world_from_camera};
+use crate::sim::ground_truth::{self, BODY_BAND_M, BODY_RADIUS_M, OccupancyGrid};
+use crate::sim::plan_view::PlanView;
+use crate::sim::recording::{self, Progress, RecordOptions};
+use crate::sim::render::{RenderSettings, Renderer, RgbdFrame};
+use crate::sim::scene::{LevelScene, Scene};
+use crate::sim::walker::WalkerParams;
+use crate::tum;
+
+/// The Wayfinder wearable: navigation pipeline, simulator and tools.
+#[derive(Debug, Parser)]
+#[command(name = "wayfinder-edge", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Render one RGB-D view: rgb.png, depth.png (TUM: metres x 5000) and pose.txt.
+    Render(RenderArgs),
+    /// Record a simulated walk between two POIs as a TUM RGB-D folder.
+    Record(RecordArgs),
+    /// Time the hot stages on this machine (one core).
+    Bench(BenchArgs),
+    /// Show what Wayfinder does, with no setup: writes pictures and a recording.
+    Demo(DemoArgs),
+}
+
+/// Which building, and which level of it.
+#[derive(Debug, Args)]
+pub struct BuildingArgs {
+    /// Building file (wayfinder-building/1 JSON), or a built-in sample: office, mobility-course.
+    #[arg(long, env = "WAYFINDER_BUILDING")]
+    pub building: String,
+    /// Level number (default: the first level in the file).
+    #[arg(long)]
+    pub level: Option<i32>,
+}
+
+/// `render` arguments.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    building: BuildingArgs,
+    /// Where the person stands and looks: X,Y in metres (building frame), YAW in degrees counter-clockwise from east.
+    #[arg(long, value_name = "X,Y,YAW_DEG", allow_hyphen_values = true)]
+    at: String,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Noise seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Exact depth and colour (no sensor noise).
+    #[arg(long)]
+    no_noise: bool,
+}
+
+/// `record` arguments.
+#[derive(Debug, Args)]
+pub struct RecordArgs {
+    #[command(flatten)]
+    building: BuildingArgs,
+    /// Start POI (name or alias).
+    #[arg(long)]
+    from: String,
+    /// Destination POI (name or alias).
+    #[arg(long)]
+    to: String,
+    /// Output folder (TUM RGB-D layout).
+    #[arg(long)]
+    out: PathBuf,
+    /// Seed of all sensor noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Walking speed, m/s.
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+}
+
+/// `bench` arguments.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Building to render (file or sample name).
+    #[arg(long, default_value = "office")]
+    building: String,
+    /// Frames to time.
+    #[arg(long, default_value_t = 300)]
+    frames: usize,
+}
+
+/// `demo` arguments.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Output folder.
+    #[arg(long, default_value = "wayfinder-out/demo")]
+    out: PathBuf,
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Render(a) => render(a),
+        Command::Record(a) => record(a),
+        Command::Bench(a) => bench(a),
+        Command::Demo(a) => demo(a),
+    }
+}
+
+/// Loads a building file, or a built-in sample by name.
+pub fn load_building(arg: &str) -> Result<Building> {
+    let path = Path::new(arg);
+    if path.exists() {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read building file {}", path.display()))?;
+        return Building::from_json(&text)
+            .with_context(|| format!("building file {} is invalid", path.display()));
+    }
+    match samples::load(arg) {
+        Some(b) => b.with_context(|| format!("built-in sample {arg} is invalid")),
+        None => {
+            let names: Vec<&str> = samples::ALL.iter().map(|(n, _)| *n).collect();
+            bail!(
+                "cannot read building file {arg}: no such file (built-in samples: {})",
+                names.join(", ")
+            )
+        }
+    }
+}
+
+/// The scene of the chosen level.
+fn level_scene(building: &Building, level: Option<i32>) -> Result<LevelScene> {
+    let chosen = match level {
+        Some(l) => building.level(l).with_context(|| {
+            let known: Vec<String> = building
+                .levels
+                .iter()
+                .map(|l| l.level.to_string())
+                .collect();
+            format!(
+                "building {} has no level {l} (levels: {})",
+                building.name,
+                known.join(", ")
+            )
+        })?,
+        None => &building.levels[0],
+    };
+    Ok(LevelScene::new(chosen))
+}
+
+fn parse_at(text: &str) -> Result<(f64, f64, f64)> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        bail!("--at {text:?}: expected X,Y,YAW_DEG (three comma-separated numbers)");
+    }
+    let mut v = [0.0; 3];
+    for (slot, (name, p)) in v.iter_mut().zip(["X", "Y", "YAW_DEG"].iter().zip(&parts)) {
+        *slot = p
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .with_context(|| format!("--at {text:?}: {name} {p:?} is not a number"))?;
+    }
+    Ok((v[0], v[1], v[2]))
+}
+
+fn render(a: RenderArgs) -> Result<()> {
+    let building = load_building(&a.building.building)?;
+    let level = level_scene(&building, a.building.level)?;
+    let (x, y, yaw_deg) = parse_at(&a.at)?;
+    let at = Vector2::new(x, y);
+    if !(0.0..=level.size_m[0]).contains(&x) || !(0.0..=level.size_m[1]).contains(&y) {
+        bail!(
+            "--at: point ({x}, {y}) lies outside level {} ({} x {} m)",
+            level.level,
+            level.size_m[0],
+            level.size_m[1]
+        );
+    }
+    if let Some(id) = level.body_contact(at, 1e-6, BODY_BAND_M) {
+        bail!(
+            "--at: point ({x}, {y}) lies inside {} on level {}",
+            level.solid_name(id),
+            level.level
+        );
+    }
+    let mount = Mount::default();
+    let pose = world_from_camera(
+        Vector3::new(x, y, mount.height_m),
+        yaw_deg.to_radians(),
+        mount.pitch_down_rad,
+        0.0,
+    );
+    let k = Intrinsics::simulated_fr1();
+    let mut frame = RgbdFrame::new(&k);
+    Renderer::new(&level, k).render_into(
+        &pose,
+        &RenderSettings {
+            seed: a.seed,
+            frame: 0,
+            noisy: !a.no_noise,
+        },
+        &mut frame,
+    );
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    write_frame(&a.out, "", &frame)?;
+    let mut pose_txt =
+        String::from("# timestamp tx ty tz qx qy qz qw (world_from_camera, building frame)\n");
+    tum::push_pose_line(&mut pose_txt, 0.0, &pose);
+    std::fs::write(a.out.join("pose.txt"), pose_txt)?;
+    println!(
+        "rendered {} at ({x}, {y}) facing {yaw_deg} deg: {} (depth coverage {:.0} %)",
+        building.name,
+        a.out.display(),
+        100.0 * frame.depth_coverage()
+    );
+    Ok(())
+}
+
+/// Writes `{prefix}rgb.png` and `{prefix}depth.png`.
+fn write_frame(dir: &Path, prefix: &str, frame: &RgbdFrame) -> Result<()> {
+    recording::write_png(
+        &dir.join(format!("{prefix}rgb.png")),
+        frame.width,
+        frame.height,
+        png::ColorType::Rgb,
+        png::BitDepth::Eight,
+        &frame.rgb,
+    )?;
+    let be: Vec<u8> = frame.depth.iter().flat_map(|d| d.to_be_bytes()).collect();
+    recording::write_png(
+        &dir.join(format!("{prefix}depth.png")),
+        frame.width,
+        frame.height,
+        png::ColorType::Grayscale,
+        png::BitDepth::Sixteen,
+        &be,
+    )
+}
+
+fn progress_bar(len: u64, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames ({eta})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_string());
+    bar
+}
+
+struct Walk {
+    summary: recording::RecordSummary,
+    path: ground_truth::FreePath,
+}
+
+fn record_between(
+    building: &Building,
+    level: &LevelScene,
+    from: &str,
+    to: &str,
+    out: &Path,
+    opts: &RecordOptions,
+) -> Result<Walk> {
+    let find = |q: &str, flag: &str| {
+        building.find_poi(q).with_context(|| {
+            let names: Vec<&str> = building.pois.iter().map(|p| p.name.as_str()).collect();
+            format!(
+                "{flag} {q:?}: no such POI in {} (POIs: {})",
+                building.name,
+                names.join(", ")
+            )
+        })
+    };
+    let (a, b) = (find(from, "--from")?, find(to, "--to")?);
+    for p in [a, b] {
+        if p.level != level.level {
+            bail!(
+                "POI {:?} is on level {}, the walk is on level {} (walks between levels are not supported)",
+                p.name,
+                p.level,
+                level.level
+            );
+        }
+    }
+    let path = recording::scripted_path(level, Vector2::from(a.at), Vector2::from(b.at))
+        .with_context(|| format!("no walkable path from {:?} to {:?}", a.name, b.name))?;
+    let bar = progress_bar(0, &format!("{} -> {}", a.name, b.name));
+    let description = format!(
+        "{}: {} -> {}, seed {}",
+        building.name, a.name, b.name, opts.seed
+    );
+    let summary = recording::record_walk(
+        level,
+        building.north_deg,
+        &path,
+        out,
+        &description,
+        opts,
+        &mut |p: Progress| {
+            bar.set_length(p.expected_frames.max(p.frames) as u64);
+            bar.set_position(p.frames as u64);
+        },
+    )?;
+    bar.finish_and_clear();
+    Ok(Walk { summary, path })
+}
+
+fn record(a: RecordArgs) -> Result<()> {
+    if !(a.speed.is_finite() && a.speed > 0.05 && a.speed <= 2.5) {
+        bail!(
+            "--speed {}: walking speed must be between 0.05 and 2.5 m/s",
+            a.speed
+        );
+    }
+    let building = load_building(&a.building.building)?;
+    let level = match a.building.level {
+        Some(_) => level_scene(&building, a.building.level)?,
+        None => {
+            let l = building.find_poi(&a.from).map(|p| p.level);
+            level_scene(&building, l)?
+        }
+    };
+    let opts = RecordOptions {
+        seed: a.seed,
+        walker: WalkerParams {
+            walk_speed_mps: a.speed,
+            ..WalkerParams::default()
+        },
+        ..RecordOptions::default()
+    };
+    let walk = record_between(&building, &level, &a.from, &a.to, &a.out, &opts)?;
+    let s = &walk.summary;
+    println!(
+        "recorded {} frames ({:.1} s, {:.1} m walked, path {:.1} m, {} collisions) to {}",
+        s.frames,
+        s.duration_s,
+        s.distance_m,
+        s.path_m,
+        s.collisions,
+        a.out.display()
+    );
+    if !s.reached {
+        bail!("the walker did not reach {:?} within the time limit", a.to);
+    }
+    Ok(())
+}
+
+/// Per-frame render timings along a scripted walk of the sample, one core.
+fn bench(a: BenchArgs) -> Result<()> {
+    let building = load_building(&a.building)?;
+    let level = level_scene(&building, None)?;
+    let k = Intrinsics::simulated_fr1();
+    let mut renderer = Renderer::new(&level, k);
+    let mut frame = RgbdFrame::new(&k);
+    let poses = bench_poses(&building, &level, a.frames)?;
+    // Warm-up.
+    for p in poses.iter().take(10) {
+        renderer.render_into(
+            p,
+            &RenderSettings {
+                seed: 1,
+                frame: 0,
+                noisy: true,
+            },
+            &mut frame,
+        );
+    }
+    let mut ms = Vec::with_capacity(poses.len());
+    for (i, p) in poses.iter().enumerate() {
+        let t = Instant::now();
+        renderer.render_into(
+            p,
+            &RenderSettings {
+                seed: 1,
+                frame: i as u64,
+                noisy: true,
+            },
+            &mut frame,
+        );
+        ms.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    ms.sort_by(f64::total_cmp);
+    let q = |f: f64| ms[((ms.len() - 1) as f64 * f).round() as usize];
+    println!(
+        "render 640x480 RGB-D, {} ({} faces), {} frames: median {:.2} ms, p90 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+        building.name,
+        renderer.face_count(),
+        ms.len(),
+        q(0.5),
+        q(0.9),
+        q(0.99),
+        q(1.0)
+    );
+    Ok(())
+}
+
+/// Camera poses along the first POI-to-POI walk of a building, spaced evenly.
+pub fn bench_poses(
+    building: &Building,
+    level: &LevelScene,
+    n: usize,
+) -> Result<Vec<nalgebra::Isometry3<f64>>> {
+    let pois: Vec<_> = building
+        .pois
+        .iter()
+        .filter(|p| p.level == level.level)
+        .collect();
+    if pois.len() < 2 {
+        bail!(
+            "{} needs two POIs on level {} to walk between",
+            building.name,
+            level.level
+        );
+    }
+    let (a, b) = (
+        Vector2::from(pois[0].at),
+        Vector2::from(pois[pois.len() - 1].at),
+    );
+    let path = ground_truth::shortest_free_path(level, a, b, BODY_RADIUS_M)?;
+    let mount = Mount::default();
+    let mut poses = Vec::with_capacity(n);
+    for i in 0..n {
+        let d = path.length_m * i as f64 / n.max(2) as f64;
+        let (p, heading) = point_along(&path.points, d);
+        let sway = 5f64.to_radians() * (i as f64 * 0.1).sin();
+        poses.push(world_from_camera(
+            Vector3::new(p.x, p.y, mount.height_m),
+            heading + sway,
+            mount.pitch_down_rad,
+            0.0,
+        ));
+    }
+    Ok(poses)
+}
+
+/// The point `d` metres along a polyline and the heading of its segment.
+fn point_along(points: &[Vector2<f64>], mut d: f64) -> (Vector2<f64>, f64) {
+    for w in points.windows(2) {
+        let seg = w[1] - w[0];
+        let len = seg.norm();
+        if d <= len && len > 0.0 {
+            return (w[0] + seg * (d / len), seg.y.atan2(seg.x));
+        }
+        d -= len;
+    }
+    let n = points.len();
+    let seg = points[n - 1] - points[n - 2];
+    (points[n - 1], seg.y.atan2(seg.x))
+}
+
+/// A depth image for people: near bright, far dark, no data black.
+fn depth_picture(frame: &RgbdFrame) -> image::RgbImage {
+    image::RgbImage::from_fn(frame.width, frame.height, |u, v| {
+        match frame.depth_m(u, v) {
+            None => image::Rgb([0, 0, 0]),
+            Some(z) => {
+                let s = ((4.5 - z) / 4.1).clamp(0.0, 1.0);
+                image::Rgb([
+                    (60.0 + 195.0 * s) as u8,
+                    (40.0 + 160.0 * s * s) as u8,
+                    (120.0 * (1.0 - s) + 30.0) as u8,
+                ])
+            }
+        }
+    })
+}
+
+fn demo(a: DemoArgs) -> Result<()> {
+    let out = &a.out;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let building = load_building("office")?;
+    let scene = Scene::new(&building);
+    let level = &scene.levels[0];
+    println!(
+        "Wayfinder demo: {} ({}), level {} of {} x {} m",
+        building.name,
+        building.address.as_deref().unwrap_or(""),
+        level.level,
+        level.size_m[0],
+        level.size_m[1]
+    );
+    println!(
+        "  {} walls and clutter boxes, {} points of interest",
+        level.solids.len(),
+        building.pois.len()
+    );
+
+    // Three views a blindfolded user's glasses would see.
+    let k = Intrinsics::simulated_fr1();
+    let mut renderer = Renderer::new(level, k);
+    let mut frame = RgbdFrame::new(&k);
+    let mount = Mount::default();
+    let views = [
+        ("Room 101C", "Printer room"),
+        ("Kitchen", "Restroom"),
+        ("Printer room", "Exit"),
+    ];
+    for (i, (at, toward)) in views.iter().enumerate() {
+        let (Some(p), Some(q)) = (building.find_poi(at), building.find_poi(toward)) else {
+            continue;
+        };
+        let path = ground_truth::shortest_free_path(
+            level,
+            Vector2::from(p.at),
+            Vector2::from(q.at),
+            BODY_RADIUS_M,
+        )?;
+        let dir = path.points[1] - path.points[0];
+        let pose = world_from_camera(
+            Vector3::new(p.at[0], p.at[1], mount.height_m),
+            dir.y.atan2(dir.x),
+            mount.pitch_down_rad,
+            0.0,
+        );
+        let t = Instant::now();
+        renderer.render_into(
+            &pose,
+            &RenderSettings {
+                seed: 1,
+                frame: i as u64,
+                noisy: true,
+            },
+            &mut frame,
+        );
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        let prefix = format!("view{}-", i + 1);
+        write_frame(out, &prefix, &frame)?;
+        depth_picture(&frame).save(out.join(format!("{prefix}depth-colour.png")))?;
+        println!(
+            "  view {}: at {at}, facing {toward}: {prefix}rgb.png, {prefix}depth.png ({ms:.1} ms, depth on {:.0} % of pixels)",
+            i + 1,
+            100.0 * frame.depth_coverage()
+        );
+    }
+
+    // The reference map and a recorded walk.
+    let grid = OccupancyGrid::of_level(level, 0.05, BODY_BAND_M);
+    grid.to_image().save(out.join("ground-truth-grid.png"))?;
+    let rec_dir = out.join("walk-101C-to-printer");
+    let opts = RecordOptions::default();
+    let walk = record_between(
+        &building,
+        level,
+        "Room 101C",
+        "Printer room",
+        &rec_dir,
+        &opts,
+    )?;
+    let mut plan = PlanView::new(level, 0.05);
+    let walked: Vec<Vector2<f64>> = tum::read_trajectory(&rec_dir.join("groundtruth.txt"))?
+        .iter()
+        .map(|(_, p)| p.translation.vector.xy())
+        .collect();
+    plan.polyline(&walk.path.points, [60, 120, 255]);
+    plan.polyline(&walked, [0, 160, 60]);
+    for p in building.pois.iter().filter(|p| p.level == level.level) {
+        plan.dot(Vector2::from(p.at), 0.15, [230, 120, 0]);
+    }
+    plan.image.save(out.join("plan.png"))?;
+    let s = &walk.summary;
+    println!(
+        "  walk Room 101C -> Printer room: {} frames, {:.1} m in {:.1} s, {} collisions, render {:.1} ms/frame median",
+        s.frames, s.distance_m, s.duration_s, s.collisions, s.render_ms_median
+    );
+    println!(
+        "  recording (TUM RGB-D layout, with IMU and ground truth): {}",
+        rec_dir.display()
+    );
+    println!(
+        "  pictures: {}/plan.png (walls black, clutter red, overhangs purple, path blue, walked green), ground-truth-grid.png, view*-rgb.png",
+        out.display()
+    );
+    println!("Still to come: odometry, mapping, planning and haptic guidance (issues 3-7).");
+    Ok(())
+}

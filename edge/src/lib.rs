@@ -1,0 +1,17 @@
+//! The Wayfinder wearable.
+//!
+//! - [`camera`]: pinhole intrinsics and the glasses mount (camera frame x
+//!   right, y down, z forward).
+//! - [`sim`]: the building simulator that stands in for the camera, the IMU
+//!   and the blind user: scene geometry, RGB-D rendering with Kinect noise,
+//!   a 9-DOF IMU, the walker who follows cues, and recording to TUM layout.
+//! - [`tum`]: the TUM RGB-D file formats (trajectories, image lists).
+//! - [`cli`]: the `wayfinder-edge` subcommands.
+//!
+//! Frames: the building frame (x east, y north, z up, metres) is the world;
+//! transforms are named `world_from_camera` and read right to left.
+
+pub mod camera;
+pub mod cli;
+pub mod sim;
+pub mod tum;

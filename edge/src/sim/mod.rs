@@ -1,0 +1,22 @@
+//! The simulator: a building seen through a glass-mounted RGB-D camera and a
+//! 9-DOF IMU while a simulated blindfolded person walks through it.
+//!
+//! - [`scene`]: solids of a level (walls and clutter), spatial index,
+//!   occupancy and ray queries.
+//! - [`ground_truth`]: reference occupancy grids and free-space shortest paths.
+//! - [`render`]: the RGB-D rasteriser; [`texture`] its procedural surfaces;
+//!   [`depth_noise`] the Kinect depth noise model.
+//! - [`imu`]: accelerometer, gyroscope and magnetometer from a trajectory.
+//! - [`walker`]: the person: body, head motion, cue following, collisions.
+//! - [`plan_view`]: top-down pictures of a level, paths and POIs.
+//! - [`recording`]: writes a walk as a TUM RGB-D folder.
+
+pub mod depth_noise;
+pub mod ground_truth;
+pub mod imu;
+pub mod plan_view;
+pub mod recording;
+pub mod render;
+pub mod scene;
+pub mod texture;
+pub mod walker;

@@ -1,0 +1,138 @@
+//! TUM RGB-D benchmark file formats (Sturm et al., IROS 2012).
+//!
+//! - Trajectories: one pose a line, `timestamp tx ty tz qx qy qz qw`, the
+//!   pose of the camera in the world (world_from_camera), quaternion Hamilton
+//!   order with w last; `#` lines are comments.
+//! - Image lists (`rgb.txt`, `depth.txt`): `timestamp filename`.
+//! - Depth PNGs: 16-bit grey, metres x 5000, 0 = no data.
+//!
+//! Timestamps are seconds, written with 6 decimals as TUM does.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+
+/// One timestamped pose of a trajectory.
+pub type StampedPose = (f64, Isometry3<f64>);
+
+/// Appends one trajectory line (with newline) to `out`.
+pub fn push_pose_line(out: &mut String, t_s: f64, pose: &Isometry3<f64>) {
+    let p = pose.translation.vector;
+    let q = pose.rotation.quaternion();
+    // Keep w >= 0 so equal rotations print equally.
+    let s = if q.w < 0.0 { -1.0 } else { 1.0 };
+    let _ = writeln!(
+        out,
+        "{t_s:.6} {:.6} {:.6} {:.6} {:.7} {:.7} {:.7} {:.7}",
+        p.x,
+        p.y,
+        p.z,
+        s * q.i,
+        s * q.j,
+        s * q.k,
+        s * q.w
+    );
+}
+
+/// Parses a trajectory text; names the line of any malformed entry.
+pub fn parse_trajectory(text: &str, origin: &str) -> Result<Vec<StampedPose>> {
+    let mut poses = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let values: Vec<f64> = line
+            .split_whitespace()
+            .map(|v| v.parse::<f64>())
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("{origin}:{}: not a number in {line:?}", n + 1))?;
+        if values.len() != 8 {
+            bail!(
+                "{origin}:{}: expected 8 values (timestamp tx ty tz qx qy qz qw), found {}",
+                n + 1,
+                values.len()
+            );
+        }
+        if values.iter().any(|v| !v.is_finite()) {
+            bail!("{origin}:{}: values must be finite", n + 1);
+        }
+        let q = Quaternion::new(values[7], values[4], values[5], values[6]);
+        if (q.norm() - 1.0).abs() > 1e-2 {
+            bail!(
+                "{origin}:{}: quaternion norm {:.4} is not 1",
+                n + 1,
+                q.norm()
+            );
+        }
+        poses.push((
+            values[0],
+            Isometry3::from_parts(
+                Translation3::new(values[1], values[2], values[3]),
+                UnitQuaternion::from_quaternion(q),
+            ),
+        ));
+    }
+    Ok(poses)
+}
+
+/// Reads a trajectory file.
+pub fn read_trajectory(path: &Path) -> Result<Vec<StampedPose>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    parse_trajectory(&text, &path.display().to_string())
+}
+
+/// Reads an image list (`rgb.txt`, `depth.txt`): (timestamp, file name).
+pub fn read_image_list(path: &Path) -> Result<Vec<(f64, String)>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let mut parts = line.split_whitespace();
+        let (Some(t), Some(file)) = (parts.next(), parts.next()) else {
+            bail!(
+                "{}:{}: expected `timestamp filename`",
+                path.display(),
+                n + 1
+            );
+        };
+        let t: f64 = t
+            .parse()
+            .with_context(|| format!("{}:{}: bad timestamp {t:?}", path.display(), n + 1))?;
+        out.push((t, file.to_string()));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    #[test]
+    fn pose_lines_round_trip() {
+        let pose = Isometry3::new(Vector3::new(1.5, -2.25, 1.6), Vector3::new(0.1, -0.4, 2.0));
+        let mut text = String::from("# a comment\n");
+        push_pose_line(&mut text, 12.345678, &pose);
+        let back = parse_trajectory(&text, "mem").expect("parses");
+        assert_eq!(back.len(), 1);
+        assert!((back[0].0 - 12.345678).abs() < 1e-9);
+        assert!((back[0].1.translation.vector - pose.translation.vector).norm() < 1e-6);
+        assert!(back[0].1.rotation.angle_to(&pose.rotation) < 1e-6);
+    }
+
+    #[test]
+    fn malformed_lines_are_named() {
+        let e = parse_trajectory("1 2 3\n", "gt.txt").expect_err("short line");
+        assert!(e.to_string().contains("gt.txt:1"), "{e}");
+        let e = parse_trajectory("1 0 0 0 0 0 0 2\n", "gt.txt").expect_err("bad quaternion");
+        assert!(e.to_string().contains("norm"), "{e}");
+    }
+}

@@ -1,0 +1,2 @@
+//! Integration tests of Wayfinder live in `tests/integration.rs`; this
+//! library is empty.

@@ -1,0 +1,2 @@
+//! Wayfinder integration tests.
+fn main() {}
