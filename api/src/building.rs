@@ -452,13 +452,13 @@ impl Validator {
                     );
                 }
             }
-            if let Some(t) = w.thickness {
-                if !t.is_finite() || t <= 0.0 {
-                    self.fail(
-                        format!("{wf}.thickness"),
-                        format!("must be a positive number, got {t}"),
-                    );
-                }
+            if let Some(t) = w.thickness
+                && (!t.is_finite() || t <= 0.0)
+            {
+                self.fail(
+                    format!("{wf}.thickness"),
+                    format!("must be a positive number, got {t}"),
+                );
             }
             if w.from == w.to {
                 self.fail(wf.clone(), "a wall needs two distinct endpoints");

@@ -20,6 +20,7 @@ use wayfinder_api::samples;
 
 use crate::camera::{Intrinsics, Mount, world_from_camera};
 use crate::sim::ground_truth::{self, BODY_BAND_M, BODY_RADIUS_M, OccupancyGrid};
+use crate::sim::imu::ImuParams;
 use crate::sim::plan_view::PlanView;
 use crate::sim::recording::{self, Progress, RecordOptions};
 use crate::sim::render::{RenderSettings, Renderer, RgbdFrame};
@@ -60,11 +61,89 @@ pub struct BuildingArgs {
     pub level: Option<i32>,
 }
 
+/// The simulated sensor head: camera intrinsics and mount, IMU disturbance.
+#[derive(Debug, Args)]
+pub struct SensorArgs {
+    /// Camera intrinsics: fr1, fr2, fr3 (TUM focal lengths and principal point, rendered without distortion), or a camera.json file.
+    #[arg(long, default_value = "fr1")]
+    pub intrinsics: String,
+    /// Height of the camera on the glasses above the floor, m.
+    #[arg(long, default_value_t = 1.60)]
+    pub camera_height: f64,
+    /// Downward pitch of the camera, degrees.
+    #[arg(long, default_value_t = 15.0)]
+    pub pitch_deg: f64,
+    /// Amplitude of the indoor magnetic disturbance per axis, microtesla.
+    #[arg(long, default_value_t = 1.0)]
+    pub mag_disturbance: f64,
+}
+
+impl SensorArgs {
+    /// The intrinsics to render with (always undistorted: the renderer is a
+    /// pinhole).
+    pub fn intrinsics(&self) -> Result<Intrinsics> {
+        let k = match self.intrinsics.as_str() {
+            "fr1" => Intrinsics::FR1,
+            "fr2" => Intrinsics::FR2,
+            "fr3" => Intrinsics::FR3,
+            path => {
+                let text = std::fs::read_to_string(path).with_context(|| {
+                    format!("--intrinsics {path}: not fr1, fr2, fr3 or a readable camera.json")
+                })?;
+                let info: crate::camera::CameraInfo = serde_json::from_str(&text)
+                    .with_context(|| format!("--intrinsics {path}: not a valid camera.json"))?;
+                info.intrinsics()
+            }
+        };
+        if k.width < 16
+            || k.height < 16
+            || k.width > 4096
+            || k.height > 4096
+            || !(k.fx > 0.0 && k.fy > 0.0)
+        {
+            bail!(
+                "--intrinsics {}: image size {}x{} or focal length ({}, {}) is not usable",
+                self.intrinsics,
+                k.width,
+                k.height,
+                k.fx,
+                k.fy
+            );
+        }
+        Ok(Intrinsics {
+            distortion: [0.0; 5],
+            ..k
+        })
+    }
+
+    /// The camera mount.
+    pub fn mount(&self) -> Result<Mount> {
+        if !(0.3..=2.5).contains(&self.camera_height) {
+            bail!(
+                "--camera-height {}: must be between 0.3 and 2.5 m",
+                self.camera_height
+            );
+        }
+        if !(-60.0..=80.0).contains(&self.pitch_deg) {
+            bail!(
+                "--pitch-deg {}: must be between -60 and 80 degrees",
+                self.pitch_deg
+            );
+        }
+        Ok(Mount {
+            height_m: self.camera_height,
+            pitch_down_rad: self.pitch_deg.to_radians(),
+        })
+    }
+}
+
 /// `render` arguments.
 #[derive(Debug, Args)]
 pub struct RenderArgs {
     #[command(flatten)]
     building: BuildingArgs,
+    #[command(flatten)]
+    sensor: SensorArgs,
     /// Where the person stands and looks: X,Y in metres (building frame), YAW in degrees counter-clockwise from east.
     #[arg(long, value_name = "X,Y,YAW_DEG", allow_hyphen_values = true)]
     at: String,
@@ -84,6 +163,8 @@ pub struct RenderArgs {
 pub struct RecordArgs {
     #[command(flatten)]
     building: BuildingArgs,
+    #[command(flatten)]
+    sensor: SensorArgs,
     /// Start POI (name or alias).
     #[arg(long)]
     from: String,
@@ -345,11 +426,23 @@ fn record(a: RecordArgs) -> Result<()> {
             level_scene(&building, l)?
         }
     };
+    if !(a.sensor.mag_disturbance.is_finite() && (0.0..=50.0).contains(&a.sensor.mag_disturbance)) {
+        bail!(
+            "--mag-disturbance {}: must be between 0 and 50 microtesla",
+            a.sensor.mag_disturbance
+        );
+    }
     let opts = RecordOptions {
         seed: a.seed,
         walker: WalkerParams {
             walk_speed_mps: a.speed,
+            mount: a.sensor.mount()?,
             ..WalkerParams::default()
+        },
+        intrinsics: a.sensor.intrinsics()?,
+        imu: ImuParams {
+            mag_disturbance_ut: a.sensor.mag_disturbance,
+            ..ImuParams::default()
         },
         ..RecordOptions::default()
     };

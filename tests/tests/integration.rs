@@ -1,2 +1,255 @@
-//! Wayfinder integration tests.
-fn main() {}
+//! Wayfinder integration tests: the pieces together, with real files and
+//! real external tools.
+//!
+//! `evo` (the Python trajectory evaluation package) checks that recordings
+//! are standard TUM data. `.ci/run` installs it and sets
+//! `WAYFINDER_REQUIRE_EVO=1`, so in CI a missing evo fails; elsewhere the
+//! evo part says loudly that it was skipped.
+
+use std::path::Path;
+use std::process::Command;
+
+use nalgebra::{Vector2, Vector3};
+use wayfinder_api::samples;
+use wayfinder_edge::camera::CameraInfo;
+use wayfinder_edge::sim::ground_truth::{
+    BODY_BAND_M, BODY_RADIUS_M, OccupancyGrid, shortest_free_path,
+};
+use wayfinder_edge::sim::imu::GRAVITY_MPS2;
+use wayfinder_edge::sim::recording::{self, RecordOptions};
+use wayfinder_edge::sim::scene::LevelScene;
+use wayfinder_edge::tum;
+
+fn sample(name: &str) -> (wayfinder_api::Building, LevelScene) {
+    let b = samples::load(name)
+        .expect("sample exists")
+        .expect("sample is valid");
+    let level = LevelScene::new(&b.levels[0]);
+    (b, level)
+}
+
+#[test]
+fn every_poi_of_every_sample_is_reachable_by_the_walker() {
+    for (name, _) in samples::ALL {
+        let (b, level) = sample(name);
+        let first = Vector2::from(b.pois[0].at);
+        for p in &b.pois[1..] {
+            let path = shortest_free_path(&level, first, Vector2::from(p.at), BODY_RADIUS_M)
+                .unwrap_or_else(|e| panic!("{name}: {} -> {}: {e}", b.pois[0].name, p.name));
+            let straight = (Vector2::from(p.at) - first).norm();
+            assert!(
+                path.length_m >= straight - 1e-9,
+                "{name}: a path is never shorter than the straight line"
+            );
+        }
+    }
+}
+
+#[test]
+fn mobility_course_is_about_25_m_with_a_0_9_m_corridor() {
+    let (b, level) = sample("mobility-course");
+    let a = Vector2::from(b.find_poi("Entrance").expect("entrance").at);
+    let g = Vector2::from(b.find_poi("Exit door").expect("exit").at);
+    let path = shortest_free_path(&level, a, g, BODY_RADIUS_M).expect("course is walkable");
+    assert!(
+        (22.0..=28.0).contains(&path.length_m),
+        "course length {}",
+        path.length_m
+    );
+    // Three sharp curves: count heading changes over 60 degrees between
+    // points 1.5 m apart along the path.
+    let turns = count_sharp_turns(&path.points, 1.5, 60f64.to_radians());
+    assert_eq!(turns, 3, "sharp curves on {:?}", path.points);
+}
+
+fn count_sharp_turns(points: &[Vector2<f64>], spacing_m: f64, min_rad: f64) -> usize {
+    let mut samples = vec![points[0]];
+    let mut left = spacing_m;
+    for w in points.windows(2) {
+        let (mut a, b) = (w[0], w[1]);
+        while (b - a).norm() >= left {
+            a += (b - a).normalize() * left;
+            samples.push(a);
+            left = spacing_m;
+        }
+        left -= (b - a).norm();
+    }
+    let headings: Vec<f64> = samples
+        .windows(2)
+        .map(|w| (w[1] - w[0]).y.atan2((w[1] - w[0]).x))
+        .collect();
+    let mut turns = 0;
+    let mut base = headings[0];
+    for &h in &headings[1..] {
+        let d = wayfinder_edge::sim::imu::wrap_angle(h - base);
+        if d.abs() >= min_rad {
+            turns += 1;
+            base = h;
+        }
+    }
+    turns
+}
+
+#[test]
+fn ground_truth_grid_of_the_office_marks_head_level_shelves() {
+    let (b, level) = sample("office");
+    let walker = OccupancyGrid::of_level(&level, 0.05, BODY_BAND_M);
+    let cane = OccupancyGrid::of_level(&level, 0.05, (0.0, 1.0));
+    let overhangs: Vec<_> = b.levels[0]
+        .clutter
+        .iter()
+        .filter(|c| c.min[2] >= 1.0 && c.min[2] < 1.8)
+        .collect();
+    assert!(overhangs.len() >= 2);
+    for c in overhangs {
+        let centre = Vector2::new(0.5 * (c.min[0] + c.max[0]), 0.5 * (c.min[1] + c.max[1]));
+        let (i, j) = walker.cell_of(centre).expect("inside");
+        assert!(
+            walker.is_occupied(i, j),
+            "{} is an obstacle for a 1.75 m walker",
+            c.label
+        );
+        let under_wall = level.is_occupied(&Vector3::new(centre.x, centre.y, 0.5));
+        assert!(
+            under_wall || !cane.is_occupied(i, j),
+            "{} is invisible to a cane",
+            c.label
+        );
+    }
+}
+
+fn evo_available() -> bool {
+    Command::new("python3")
+        .args(["-c", "import evo"])
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+#[test]
+fn recorded_walk_is_a_valid_tum_sequence_that_evo_loads() {
+    let (b, level) = sample("mobility-course");
+    let from = Vector2::from(b.find_poi("Entrance").expect("poi").at);
+    let to = Vector2::from(b.find_poi("Door 1").expect("poi").at);
+    let path = recording::scripted_path(&level, from, to).expect("path");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path();
+    let opts = RecordOptions {
+        seed: 7,
+        ..RecordOptions::default()
+    };
+    let s = recording::record_walk(
+        &level,
+        b.north_deg,
+        &path,
+        out,
+        "test walk",
+        &opts,
+        &mut |_| {},
+    )
+    .expect("records");
+    assert!(s.reached, "walker reached Door 1");
+    assert_eq!(s.collisions, 0);
+    assert!(
+        (s.distance_m - path.length_m).abs() < 0.3,
+        "walked {} of a {} m path",
+        s.distance_m,
+        path.length_m
+    );
+
+    // Image lists, ground truth and PNGs agree.
+    let rgb = tum::read_image_list(&out.join("rgb.txt")).expect("rgb.txt");
+    let depth = tum::read_image_list(&out.join("depth.txt")).expect("depth.txt");
+    let gt = tum::read_trajectory(&out.join("groundtruth.txt")).expect("groundtruth.txt");
+    assert_eq!(rgb.len(), s.frames);
+    assert_eq!(depth.len(), s.frames);
+    assert_eq!(gt.len(), s.frames);
+    for ((t, file), (tg, pose)) in rgb.iter().zip(&gt) {
+        assert!(out.join(file).exists(), "{file}");
+        assert!((t - tg).abs() < 1e-9);
+        assert!(
+            (pose.translation.vector.z - 1.6).abs() < 0.02,
+            "glasses height with step bob"
+        );
+    }
+    let frame = image::open(out.join(&depth[depth.len() / 2].1)).expect("depth decodes");
+    assert_eq!(
+        frame.color(),
+        image::ColorType::L16,
+        "TUM depth is 16-bit grey"
+    );
+    let info: CameraInfo = serde_json::from_str(
+        &std::fs::read_to_string(out.join("camera.json")).expect("camera.json"),
+    )
+    .expect("parses");
+    assert_eq!(
+        (info.width, info.height, info.depth_scale),
+        (640, 480, 5000.0)
+    );
+
+    // The IMU runs at 200 Hz on the camera's clock, and reads gravity while
+    // the walker stands still for the first second.
+    let accel = std::fs::read_to_string(out.join("accelerometer.txt")).expect("accelerometer.txt");
+    let samples: Vec<Vec<f64>> = accel
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            l.split_whitespace()
+                .map(|v| v.parse().expect("number"))
+                .collect()
+        })
+        .collect();
+    let duration = gt.last().expect("poses").0 - gt[0].0;
+    assert!(
+        ((samples.len() as f64) - duration * 200.0).abs() < 5.0,
+        "{} samples over {duration} s",
+        samples.len()
+    );
+    let standing: Vec<&Vec<f64>> = samples.iter().filter(|v| v[0] < 0.9).collect();
+    let mean = standing
+        .iter()
+        .map(|v| (v[1] * v[1] + v[2] * v[2] + v[3] * v[3]).sqrt())
+        .sum::<f64>()
+        / standing.len() as f64;
+    assert!((mean - GRAVITY_MPS2).abs() < 0.1, "|a| at rest {mean}");
+    for name in [
+        "gyroscope.txt",
+        "magnetometer.txt",
+        "associations.txt",
+        "camera.yaml",
+        "walk.json",
+    ] {
+        assert!(out.join(name).exists(), "{name}");
+    }
+
+    check_with_evo(&out.join("groundtruth.txt"), gt.len());
+}
+
+fn check_with_evo(groundtruth: &Path, poses: usize) {
+    if !evo_available() {
+        assert!(
+            std::env::var_os("WAYFINDER_REQUIRE_EVO").is_none(),
+            "WAYFINDER_REQUIRE_EVO is set but python3 cannot import evo"
+        );
+        eprintln!(
+            "\n*** SKIPPED the evo check: python3 cannot import evo (pip install evo; CI sets WAYFINDER_REQUIRE_EVO=1) ***\n"
+        );
+        return;
+    }
+    let script = "import sys\nfrom evo.tools import file_interface\nt = file_interface.read_tum_trajectory_file(sys.argv[1])\nprint(t.num_poses, t.path_length)\n";
+    let out = Command::new("python3")
+        .args(["-c", script])
+        .arg(groundtruth)
+        .output()
+        .expect("python3 runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "evo rejected the file: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut parts = stdout.split_whitespace();
+    let n: usize = parts.next().expect("count").parse().expect("integer");
+    let length: f64 = parts.next().expect("length").parse().expect("float");
+    assert_eq!(n, poses, "evo reads every pose");
+    assert!(length > 2.0 && length < 6.0, "evo path length {length}");
+}

@@ -77,7 +77,7 @@ impl OccupancyGrid {
     pub fn cell_of(&self, p: Vector2<f64>) -> Option<(usize, usize)> {
         let (i, j) = ((p.x / self.cell_m).floor(), (p.y / self.cell_m).floor());
         (i >= 0.0 && j >= 0.0 && (i as usize) < self.cols && (j as usize) < self.rows)
-            .then(|| (i as usize, j as usize))
+            .then_some((i as usize, j as usize))
     }
 
     /// Whether cell (i, j) is occupied.

@@ -249,11 +249,11 @@ pub fn record_walk(
     for tick in 0..max_ticks {
         let t = opts.start_time_s + tick as f64 * dt;
         let pose: Isometry3<f64> = walker.camera_pose();
-        if tick % imu_every == 0 {
-            if let Some(s) = imu.push_pose(t, pose) {
-                write_imu(&s);
-                imu_samples += 1;
-            }
+        if tick % imu_every == 0
+            && let Some(s) = imu.push_pose(t, pose)
+        {
+            write_imu(&s);
+            imu_samples += 1;
         }
         if tick % frame_every == 0 {
             let mut frame = free_rx.try_recv().unwrap_or_else(|_| RgbdFrame::new(&k));

@@ -400,15 +400,15 @@ impl LevelScene {
             }
         }
         for (id, s) in self.solids.iter().enumerate() {
-            if let Some((t, normal)) = s.ray_entry(origin, &dir, limit) {
-                if t <= limit {
-                    limit = t;
-                    best = Some(RayHit {
-                        t_m: t,
-                        normal,
-                        solid: Some(id),
-                    });
-                }
+            if let Some((t, normal)) = s.ray_entry(origin, &dir, limit)
+                && t <= limit
+            {
+                limit = t;
+                best = Some(RayHit {
+                    t_m: t,
+                    normal,
+                    solid: Some(id),
+                });
             }
         }
         best

@@ -101,7 +101,7 @@ pub fn albedo(surface: &Surface, s: f32, t: f32) -> [f32; 3] {
             let k = floor_i32(s / POSTER_PERIOD_M) as f32;
             let local = s - k * POSTER_PERIOD_M;
             let poster = hash2(k as i32, 7, seed);
-            if poster % 4 != 0
+            if !poster.is_multiple_of(4)
                 && (0.7..1.5).contains(&local)
                 && (1.0..1.85).contains(&t)
                 && (k + 1.0) * POSTER_PERIOD_M < surface.length_m

@@ -1,0 +1,285 @@
+//! Integration tests of the `wayfinder-edge` binary and of per-frame
+//! allocation. One test binary for the crate (house style).
+//!
+//! The global allocator counts allocations per thread, so the zero-allocation
+//! test is not disturbed by tests running on other threads.
+#![allow(unsafe_code)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::path::Path;
+use std::process::Command;
+
+use nalgebra::Vector3;
+use wayfinder_api::samples;
+use wayfinder_edge::camera::{Intrinsics, Mount, world_from_camera};
+use wayfinder_edge::cli::bench_poses;
+use wayfinder_edge::sim::render::{RenderSettings, Renderer, RgbdFrame};
+use wayfinder_edge::sim::scene::LevelScene;
+use wayfinder_edge::tum;
+
+struct CountingAllocator;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+// SAFETY: forwards every call to the system allocator unchanged; the only
+// addition is a thread-local counter with a const initialiser and no
+// destructor, which never allocates.
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as our caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as our caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as our caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAllocator = CountingAllocator;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(|c| c.get())
+}
+
+#[test]
+fn rendering_allocates_nothing_per_frame_after_warm_up() {
+    let building = samples::load("office").expect("sample").expect("valid");
+    let level = LevelScene::new(&building.levels[0]);
+    let k = Intrinsics::simulated_fr1();
+    let poses = bench_poses(&building, &level, 40).expect("poses");
+    let mut renderer = Renderer::new(&level, k);
+    let mut frame = RgbdFrame::new(&k);
+    for p in poses.iter().take(5) {
+        renderer.render_into(
+            p,
+            &RenderSettings {
+                seed: 1,
+                frame: 0,
+                noisy: true,
+            },
+            &mut frame,
+        );
+    }
+    let before = allocations();
+    for (i, p) in poses.iter().enumerate() {
+        renderer.render_into(
+            p,
+            &RenderSettings {
+                seed: 1,
+                frame: i as u64,
+                noisy: true,
+            },
+            &mut frame,
+        );
+    }
+    assert_eq!(
+        allocations() - before,
+        0,
+        "allocations over {} frames",
+        poses.len()
+    );
+    assert!(frame.depth_coverage() > 0.3, "the frames show something");
+}
+
+fn edge() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_wayfinder-edge"))
+}
+
+/// Runs the binary; returns (success, stdout, stderr).
+fn run(args: &[&str]) -> (bool, String, String) {
+    let out = edge().args(args).output().expect("binary runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn read_depth_png(path: &Path) -> image::ImageBuffer<image::Luma<u16>, Vec<u16>> {
+    match image::open(path).expect("depth PNG decodes") {
+        image::DynamicImage::ImageLuma16(img) => img,
+        other => panic!("depth PNG must be 16-bit grey, got {:?}", other.color()),
+    }
+}
+
+#[test]
+fn render_writes_tum_depth_rgb_and_pose() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("view");
+    // In the mobility course's first leg, looking east along the corridor.
+    let (ok, stdout, stderr) = run(&[
+        "render",
+        "--building",
+        "mobility-course",
+        "--at",
+        "1.2,1.4,0",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("rendered"), "{stdout}");
+    let rgb = image::open(out.join("rgb.png")).expect("rgb decodes");
+    assert_eq!((rgb.width(), rgb.height()), (640, 480));
+    assert_eq!(rgb.color(), image::ColorType::Rgb8);
+    let depth = read_depth_png(&out.join("depth.png"));
+    // Cross-check against the exact ray caster: on a grid of pixels, the
+    // rendered depth matches the ray's hit within the noise model (edges,
+    // where lateral noise picks the neighbouring surface, aside).
+    let building = samples::load("mobility-course")
+        .expect("sample")
+        .expect("valid");
+    let level = LevelScene::new(&building.levels[0]);
+    let k = Intrinsics::simulated_fr1();
+    let pose = world_from_camera(
+        Vector3::new(1.2, 1.4, 1.6),
+        0.0,
+        Mount::default().pitch_down_rad,
+        0.0,
+    );
+    let noise = wayfinder_edge::sim::depth_noise::KinectNoise::default();
+    let (mut agree, mut compared) = (0, 0);
+    for v in (10..480).step_by(40) {
+        for u in (10..640).step_by(40) {
+            let ray = Vector3::new((u as f64 - k.cx) / k.fx, (v as f64 - k.cy) / k.fy, 1.0);
+            let Some(hit) = level.cast_ray(&pose.translation.vector, &(pose.rotation * ray), 20.0)
+            else {
+                continue;
+            };
+            let z = hit.t_m / ray.norm();
+            let d = depth.get_pixel(u, v).0[0] as f64 / 5000.0;
+            if !(0.5..4.3).contains(&z) || d == 0.0 {
+                continue;
+            }
+            compared += 1;
+            if (d - z).abs() < 4.0 * noise.axial_sigma_m(z as f32, 1.2) as f64 + 0.002 {
+                agree += 1;
+            }
+        }
+    }
+    assert!(compared > 100, "compared {compared} pixels");
+    assert!(
+        agree as f64 >= 0.95 * compared as f64,
+        "{agree} of {compared} pixels agree with the ray caster"
+    );
+    let poses = tum::read_trajectory(&out.join("pose.txt")).expect("pose parses");
+    let expected = world_from_camera(Vector3::new(1.2, 1.4, 1.6), 0.0, 15f64.to_radians(), 0.0);
+    assert!((poses[0].1.translation.vector - expected.translation.vector).norm() < 1e-6);
+    assert!(poses[0].1.rotation.angle_to(&expected.rotation) < 1e-6);
+}
+
+fn assert_one_line_error(args: &[&str], needle: &str) {
+    let (ok, _, stderr) = run(args);
+    assert!(!ok, "{args:?} must fail");
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "one error line for {args:?}, got: {stderr}");
+    assert!(
+        lines[0].starts_with("error: ") && lines[0].contains(needle),
+        "{args:?}: {stderr}"
+    );
+}
+
+#[test]
+fn bad_input_gets_one_clear_error_line_and_a_failing_exit() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("x");
+    let out = out.to_str().expect("utf-8");
+    assert_one_line_error(
+        &[
+            "record",
+            "--building",
+            "office",
+            "--from",
+            "Room 999",
+            "--to",
+            "Printer room",
+            "--out",
+            out,
+        ],
+        "--from \"Room 999\": no such POI",
+    );
+    assert_one_line_error(
+        &[
+            "render",
+            "--building",
+            "/no/such/file.json",
+            "--at",
+            "1,1,0",
+            "--out",
+            out,
+        ],
+        "no such file",
+    );
+    assert_one_line_error(
+        &[
+            "render",
+            "--building",
+            "office",
+            "--at",
+            "1,one,0",
+            "--out",
+            out,
+        ],
+        "Y \"one\" is not a number",
+    );
+    assert_one_line_error(
+        &[
+            "render",
+            "--building",
+            "office",
+            "--at",
+            "100,1,0",
+            "--out",
+            out,
+        ],
+        "lies outside level 0",
+    );
+    assert_one_line_error(
+        &[
+            "record",
+            "--building",
+            "office",
+            "--from",
+            "101C",
+            "--to",
+            "Printer room",
+            "--speed",
+            "9",
+            "--out",
+            out,
+        ],
+        "--speed 9",
+    );
+    // A building file that breaks the spec: the problem is named by field.
+    let bad = dir.path().join("bad.json");
+    std::fs::write(
+        &bad,
+        samples::OFFICE.replacen("\"kind\": \"printer\"", "\"kind\": \"copier\"", 1),
+    )
+    .expect("write");
+    assert_one_line_error(
+        &[
+            "render",
+            "--building",
+            bad.to_str().expect("utf-8"),
+            "--at",
+            "3,15.5,0",
+            "--out",
+            out,
+        ],
+        "pois[",
+    );
+    assert!(
+        !Path::new(out).join("rgb.png").exists(),
+        "nothing written on error"
+    );
+}
