@@ -46,6 +46,8 @@ pub enum Command {
     Record(RecordArgs),
     /// Time the hot stages on this machine (one core).
     Bench(BenchArgs),
+    /// Score a trajectory against ground truth: ATE and RPE as the TUM benchmark tools define them.
+    Evaluate(EvaluateArgs),
     /// Show what Wayfinder does, with no setup: writes pictures and a recording.
     Demo(DemoArgs),
 }
@@ -193,6 +195,23 @@ pub struct BenchArgs {
     frames: usize,
 }
 
+/// `evaluate` arguments.
+#[derive(Debug, Args)]
+pub struct EvaluateArgs {
+    /// Ground-truth trajectory (TUM format).
+    #[arg(long)]
+    gt: PathBuf,
+    /// Estimated trajectory (TUM format).
+    #[arg(long)]
+    est: PathBuf,
+    /// RPE time delta, s.
+    #[arg(long, default_value_t = 1.0)]
+    delta: f64,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
 /// `demo` arguments.
 #[derive(Debug, Args)]
 pub struct DemoArgs {
@@ -207,6 +226,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Render(a) => render(a),
         Command::Record(a) => record(a),
         Command::Bench(a) => bench(a),
+        Command::Evaluate(a) => evaluate(a),
         Command::Demo(a) => demo(a),
     }
 }
@@ -459,6 +479,46 @@ fn record(a: RecordArgs) -> Result<()> {
     );
     if !s.reached {
         bail!("the walker did not reach {:?} within the time limit", a.to);
+    }
+    Ok(())
+}
+
+fn evaluate(a: EvaluateArgs) -> Result<()> {
+    if !(a.delta.is_finite() && a.delta > 0.0) {
+        bail!("--delta {}: must be a positive number of seconds", a.delta);
+    }
+    let gt = tum::read_trajectory(&a.gt)?;
+    let est = tum::read_trajectory(&a.est)?;
+    let ate = crate::evaluation::absolute_trajectory_error(&gt, &est).with_context(|| {
+        format!(
+            "fewer than 3 poses of {} match {} in time (0.02 s)",
+            a.est.display(),
+            a.gt.display()
+        )
+    })?;
+    let rpe = crate::evaluation::relative_pose_error(&gt, &est, a.delta)
+        .with_context(|| format!("no pose pairs {} s apart to compare", a.delta))?;
+    if a.json {
+        let v = serde_json::json!({
+            "ate_rmse_m": ate.rmse_m, "ate_pairs": ate.pairs,
+            "rpe_delta_s": rpe.delta_s, "rpe_translation_rmse_m": rpe.translation_rmse_m,
+            "rpe_rotation_rmse_deg": rpe.rotation_rmse_deg, "rpe_pairs": rpe.pairs,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "ATE RMSE: {:.4} m ({} pairs, Horn-aligned, no scale)",
+            ate.rmse_m, ate.pairs
+        );
+        let per = if (a.delta - 1.0).abs() < 1e-12 {
+            "/s"
+        } else {
+            ""
+        };
+        println!(
+            "RPE at {} s: translation {:.4} m{per}, rotation {:.3} deg{per} (RMSE over {} pairs)",
+            a.delta, rpe.translation_rmse_m, rpe.rotation_rmse_deg, rpe.pairs
+        );
     }
     Ok(())
 }

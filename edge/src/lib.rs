@@ -1,5 +1,7 @@
 //! The Wayfinder wearable.
 //!
+//! - [`absolute_orientation`]: Horn's closed-form rigid alignment.
+//! - [`evaluation`]: ATE and RPE as the TUM benchmark tools define them.
 //! - [`camera`]: pinhole intrinsics and the glasses mount (camera frame x
 //!   right, y down, z forward).
 //! - [`sim`]: the building simulator that stands in for the camera, the IMU
@@ -11,7 +13,9 @@
 //! Frames: the building frame (x east, y north, z up, metres) is the world;
 //! transforms are named `world_from_camera` and read right to left.
 
+pub mod absolute_orientation;
 pub mod camera;
 pub mod cli;
+pub mod evaluation;
 pub mod sim;
 pub mod tum;

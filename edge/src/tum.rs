@@ -136,3 +136,145 @@ mod tests {
         assert!(e.to_string().contains("norm"), "{e}");
     }
 }
+
+/// One associated RGB-D pair of a sequence.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FramePair {
+    /// RGB timestamp, s (the frame's time).
+    pub rgb_t_s: f64,
+    /// RGB file, relative to the sequence folder.
+    pub rgb: String,
+    /// Depth timestamp, s.
+    pub depth_t_s: f64,
+    /// Depth file, relative to the sequence folder.
+    pub depth: String,
+}
+
+/// A timestamped 3-vector from `accelerometer.txt` and friends.
+pub type StampedVector = (f64, nalgebra::Vector3<f64>);
+
+/// A TUM RGB-D folder: real TUM or one written by `record`.
+#[derive(Debug, Clone)]
+pub struct Sequence {
+    /// The folder.
+    pub dir: std::path::PathBuf,
+    /// Associated frames, in time order.
+    pub frames: Vec<FramePair>,
+    /// `camera.json`, if the folder has one.
+    pub camera: Option<crate::camera::CameraInfo>,
+    /// Accelerometer samples (m/s^2), if present.
+    pub accelerometer: Vec<StampedVector>,
+    /// Gyroscope samples (rad/s), if present (simulator recordings).
+    pub gyroscope: Vec<StampedVector>,
+    /// Magnetometer samples (uT), if present (simulator recordings).
+    pub magnetometer: Vec<StampedVector>,
+}
+
+impl Sequence {
+    /// Opens a folder: `associations.txt` if present, else `rgb.txt` and
+    /// `depth.txt` associated by nearest timestamp (at most 0.02 s apart).
+    pub fn open(dir: &Path) -> Result<Sequence> {
+        if !dir.is_dir() {
+            bail!("{} is not a folder", dir.display());
+        }
+        let assoc = dir.join("associations.txt");
+        let frames = if assoc.exists() {
+            read_associations(&assoc)?
+        } else {
+            let rgb = read_image_list(&dir.join("rgb.txt"))?;
+            let depth = read_image_list(&dir.join("depth.txt"))?;
+            let rs: Vec<f64> = rgb.iter().map(|r| r.0).collect();
+            let ds: Vec<f64> = depth.iter().map(|d| d.0).collect();
+            crate::evaluation::associate(&rs, &ds, 0.02)
+                .into_iter()
+                .map(|(i, j)| FramePair {
+                    rgb_t_s: rgb[i].0,
+                    rgb: rgb[i].1.clone(),
+                    depth_t_s: depth[j].0,
+                    depth: depth[j].1.clone(),
+                })
+                .collect()
+        };
+        if frames.is_empty() {
+            bail!("{}: no associated RGB-D frames", dir.display());
+        }
+        let camera = match std::fs::read_to_string(dir.join("camera.json")) {
+            Ok(text) => Some(
+                serde_json::from_str(&text)
+                    .with_context(|| format!("{}: invalid camera.json", dir.display()))?,
+            ),
+            Err(_) => None,
+        };
+        let vectors = |name: &str| -> Result<Vec<StampedVector>> {
+            let path = dir.join(name);
+            if path.exists() {
+                read_vectors(&path)
+            } else {
+                Ok(Vec::new())
+            }
+        };
+        Ok(Sequence {
+            dir: dir.to_path_buf(),
+            frames,
+            camera,
+            accelerometer: vectors("accelerometer.txt")?,
+            gyroscope: vectors("gyroscope.txt")?,
+            magnetometer: vectors("magnetometer.txt")?,
+        })
+    }
+}
+
+/// Reads `associations.txt`: `rgb_t rgb_file depth_t depth_file` lines.
+pub fn read_associations(path: &Path) -> Result<Vec<FramePair>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let parts: Vec<&str> = line.split_whitespace().collect();
+        if parts.len() < 4 {
+            bail!(
+                "{}:{}: expected `rgb_t rgb_file depth_t depth_file`",
+                path.display(),
+                n + 1
+            );
+        }
+        let t = |s: &str| {
+            s.parse::<f64>()
+                .with_context(|| format!("{}:{}: bad timestamp {s:?}", path.display(), n + 1))
+        };
+        out.push(FramePair {
+            rgb_t_s: t(parts[0])?,
+            rgb: parts[1].to_string(),
+            depth_t_s: t(parts[2])?,
+            depth: parts[3].to_string(),
+        });
+    }
+    Ok(out)
+}
+
+/// Reads `timestamp x y z` lines.
+pub fn read_vectors(path: &Path) -> Result<Vec<StampedVector>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let v: Vec<f64> = line
+            .split_whitespace()
+            .map(str::parse)
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("{}:{}: not a number", path.display(), n + 1))?;
+        if v.len() != 4 {
+            bail!("{}:{}: expected `timestamp x y z`", path.display(), n + 1);
+        }
+        out.push((v[0], nalgebra::Vector3::new(v[1], v[2], v[3])));
+    }
+    Ok(out)
+}

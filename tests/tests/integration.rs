@@ -253,3 +253,83 @@ fn check_with_evo(groundtruth: &Path, poses: usize) {
     assert_eq!(n, poses, "evo reads every pose");
     assert!(length > 2.0 && length < 6.0, "evo path length {length}");
 }
+
+/// The shared TUM excerpt (CI has `../shared` beside the clone).
+fn tum_rpy() -> std::path::PathBuf {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/tum-fr1-rpy");
+    assert!(
+        dir.join("groundtruth.txt").exists(),
+        "the shared TUM excerpt is missing at {}",
+        dir.display()
+    );
+    dir
+}
+
+#[test]
+fn evaluation_reproduces_the_reference_libfovis_scores() {
+    // SOURCE.md scores upstream libfovis on this excerpt with the TUM tools:
+    // ATE 23.3 mm; RPE 1 s: 30.3 mm, 1.93 deg; RPE 1 frame: 6.3 mm, 0.44 deg.
+    let dir = tum_rpy();
+    let gt = tum::read_trajectory(&dir.join("groundtruth.txt")).expect("gt");
+    let est = tum::read_trajectory(&dir.join("reference_fovis_traj.txt")).expect("reference");
+    let ate = wayfinder_edge::evaluation::absolute_trajectory_error(&gt, &est).expect("ate");
+    assert!((ate.rmse_m - 0.0233).abs() < 0.0005, "ATE {}", ate.rmse_m);
+    assert_eq!(ate.pairs, 100);
+    let rpe = wayfinder_edge::evaluation::relative_pose_error(&gt, &est, 1.0).expect("rpe");
+    assert!(
+        (rpe.translation_rmse_m - 0.0303).abs() < 0.0005,
+        "RPE t {}",
+        rpe.translation_rmse_m
+    );
+    assert!(
+        (rpe.rotation_rmse_deg - 1.93).abs() < 0.01,
+        "RPE r {}",
+        rpe.rotation_rmse_deg
+    );
+    let frame =
+        wayfinder_edge::evaluation::relative_pose_error(&gt, &est, 1.0 / 30.0).expect("rpe");
+    assert!(
+        (frame.translation_rmse_m - 0.0063).abs() < 0.0005,
+        "RPE 1 frame t {}",
+        frame.translation_rmse_m
+    );
+    assert!(
+        (frame.rotation_rmse_deg - 0.44).abs() < 0.01,
+        "RPE 1 frame r {}",
+        frame.rotation_rmse_deg
+    );
+
+    // Cross-check the ATE with evo's evo_ape (Horn/Umeyama alignment, no scale).
+    if !evo_available() {
+        assert!(
+            std::env::var_os("WAYFINDER_REQUIRE_EVO").is_none(),
+            "WAYFINDER_REQUIRE_EVO is set but python3 cannot import evo"
+        );
+        eprintln!("\n*** SKIPPED the evo ATE cross-check: python3 cannot import evo ***\n");
+        return;
+    }
+    let script = "import sys\nfrom evo.tools import file_interface\nfrom evo.core import sync, metrics\n\
+gt = file_interface.read_tum_trajectory_file(sys.argv[1])\nest = file_interface.read_tum_trajectory_file(sys.argv[2])\n\
+gt, est = sync.associate_trajectories(gt, est, max_diff=0.02)\nest.align(gt, correct_scale=False)\n\
+ape = metrics.APE(metrics.PoseRelation.translation_part)\nape.process_data((gt, est))\nprint(ape.get_statistic(metrics.StatisticsType.rmse))\n";
+    let out = Command::new("python3")
+        .args(["-c", script])
+        .arg(dir.join("groundtruth.txt"))
+        .arg(dir.join("reference_fovis_traj.txt"))
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "evo failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let evo_ate: f64 = String::from_utf8_lossy(&out.stdout)
+        .trim()
+        .parse()
+        .expect("a number");
+    assert!(
+        (evo_ate - ate.rmse_m).abs() < 1e-4,
+        "evo ATE {evo_ate} vs ours {}",
+        ate.rmse_m
+    );
+}
