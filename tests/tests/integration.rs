@@ -127,9 +127,10 @@ fn evo_available() -> bool {
 
 #[test]
 fn recorded_walk_is_a_valid_tum_sequence_that_evo_loads() {
-    let (b, level) = sample("mobility-course");
-    let from = Vector2::from(b.find_poi("Entrance").expect("poi").at);
-    let to = Vector2::from(b.find_poi("Door 1").expect("poi").at);
+    // A short walk in the sample office, among the cubicles.
+    let (b, level) = sample("office");
+    let from = Vector2::from(b.find_poi("Desk 12").expect("poi").at);
+    let to = Vector2::from(b.find_poi("Open-plan office").expect("poi").at);
     let path = recording::scripted_path(&level, from, to).expect("path");
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path();
@@ -147,7 +148,7 @@ fn recorded_walk_is_a_valid_tum_sequence_that_evo_loads() {
         &mut |_| {},
     )
     .expect("records");
-    assert!(s.reached, "walker reached Door 1");
+    assert!(s.reached, "walker reached the open-plan office");
     assert_eq!(s.collisions, 0);
     assert!(
         (s.distance_m - path.length_m).abs() < 0.3,
@@ -221,10 +222,10 @@ fn recorded_walk_is_a_valid_tum_sequence_that_evo_loads() {
         assert!(out.join(name).exists(), "{name}");
     }
 
-    check_with_evo(&out.join("groundtruth.txt"), gt.len());
+    check_with_evo(&out.join("groundtruth.txt"), gt.len(), s.distance_m);
 }
 
-fn check_with_evo(groundtruth: &Path, poses: usize) {
+fn check_with_evo(groundtruth: &Path, poses: usize, walked_m: f64) {
     if !evo_available() {
         assert!(
             std::env::var_os("WAYFINDER_REQUIRE_EVO").is_none(),
@@ -251,7 +252,11 @@ fn check_with_evo(groundtruth: &Path, poses: usize) {
     let n: usize = parts.next().expect("count").parse().expect("integer");
     let length: f64 = parts.next().expect("length").parse().expect("float");
     assert_eq!(n, poses, "evo reads every pose");
-    assert!(length > 2.0 && length < 6.0, "evo path length {length}");
+    // evo's length is 3D (step bob included): a little over the floor distance.
+    assert!(
+        length >= walked_m - 0.01 && length < walked_m * 1.05,
+        "evo path length {length} vs walked {walked_m}"
+    );
 }
 
 /// The shared TUM excerpt (CI has `../shared` beside the clone).
