@@ -84,6 +84,47 @@ impl Intrinsics {
         (p.z > 0.0).then(|| (self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy))
     }
 
+    /// Applies the lens distortion to normalised image coordinates (x, y)
+    /// (OpenCV model: k1 k2 p1 p2 k3).
+    #[inline]
+    pub fn distort_normalised(&self, x: f64, y: f64) -> (f64, f64) {
+        let [k1, k2, p1, p2, k3] = self.distortion;
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        (
+            x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+            y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
+        )
+    }
+
+    /// Normalised, undistorted coordinates of a (distorted) pixel.
+    pub fn undistort_pixel(&self, u: f64, v: f64) -> (f64, f64) {
+        let xd = (u - self.cx) / self.fx;
+        let yd = (v - self.cy) / self.fy;
+        if self.distortion == [0.0; 5] {
+            return (xd, yd);
+        }
+        // Fixed-point iteration (as OpenCV's undistortPoints); converges in a
+        // few steps for Kinect-class lenses.
+        let (mut x, mut y) = (xd, yd);
+        for _ in 0..20 {
+            let (dx, dy) = self.distort_normalised(x, y);
+            let (ex, ey) = (dx - xd, dy - yd);
+            x -= ex;
+            y -= ey;
+            if ex * ex + ey * ey < 1e-20 {
+                break;
+            }
+        }
+        (x, y)
+    }
+
+    /// The distorted pixel of normalised, undistorted coordinates.
+    pub fn distort_to_pixel(&self, x: f64, y: f64) -> (f64, f64) {
+        let (xd, yd) = self.distort_normalised(x, y);
+        (self.fx * xd + self.cx, self.fy * yd + self.cy)
+    }
+
     /// The camera-frame point at depth `z_m` (along the optical axis) seen by
     /// pixel (u, v) (no distortion).
     pub fn back_project(&self, u: f64, v: f64, z_m: f64) -> Vector3<f64> {
@@ -166,6 +207,19 @@ mod tests {
         let fwd = pose.rotation * Vector3::z();
         assert!((fwd.z + 15f64.to_radians().sin()).abs() < 1e-12);
         assert!(fwd.y > 0.9 && fwd.x.abs() < 1e-12);
+    }
+
+    #[test]
+    fn undistortion_inverts_distortion_for_fr1() {
+        let k = Intrinsics::FR1;
+        for (u, v) in [(10.0, 10.0), (320.0, 240.0), (630.0, 470.0), (100.0, 400.0)] {
+            let (x, y) = k.undistort_pixel(u, v);
+            let (u2, v2) = k.distort_to_pixel(x, y);
+            assert!(
+                (u - u2).abs() < 1e-6 && (v - v2).abs() < 1e-6,
+                "({u}, {v}) -> ({u2}, {v2})"
+            );
+        }
     }
 
     #[test]

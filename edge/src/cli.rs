@@ -46,6 +46,8 @@ pub enum Command {
     Record(RecordArgs),
     /// Time the hot stages on this machine (one core).
     Bench(BenchArgs),
+    /// Visual odometry over a TUM RGB-D folder (real TUM or one written by `record`).
+    Odometry(OdometryArgs),
     /// Score a trajectory against ground truth: ATE and RPE as the TUM benchmark tools define them.
     Evaluate(EvaluateArgs),
     /// Show what Wayfinder does, with no setup: writes pictures and a recording.
@@ -195,6 +197,26 @@ pub struct BenchArgs {
     frames: usize,
 }
 
+/// `odometry` arguments.
+#[derive(Debug, Args)]
+pub struct OdometryArgs {
+    /// TUM RGB-D folder (associations.txt if present, else rgb.txt + depth.txt).
+    #[arg(long)]
+    tum: PathBuf,
+    /// Trajectory to write (TUM format, world_from_camera, first frame at the origin).
+    #[arg(long)]
+    out: PathBuf,
+    /// JSON report: frames, lost frames, time per frame and per stage.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Intrinsics: fr1, fr2, fr3 (with their distortion) or a camera.json; default: the folder's camera.json, else fr1.
+    #[arg(long)]
+    intrinsics: Option<String>,
+    /// Ignore the folder's gyroscope.txt (no gyro rotation prior).
+    #[arg(long)]
+    no_gyro: bool,
+}
+
 /// `evaluate` arguments.
 #[derive(Debug, Args)]
 pub struct EvaluateArgs {
@@ -227,6 +249,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Record(a) => record(a),
         Command::Bench(a) => bench(a),
         Command::Evaluate(a) => evaluate(a),
+        Command::Odometry(a) => odometry(a),
         Command::Demo(a) => demo(a),
     }
 }
@@ -480,6 +503,157 @@ fn record(a: RecordArgs) -> Result<()> {
     if !s.reached {
         bail!("the walker did not reach {:?} within the time limit", a.to);
     }
+    Ok(())
+}
+
+/// Intrinsics for a sequence: the flag, else the folder's camera.json,
+/// else TUM fr1 with its distortion.
+fn sequence_intrinsics(flag: Option<&str>, seq: &tum::Sequence) -> Result<Intrinsics> {
+    Ok(match flag {
+        Some("fr1") => Intrinsics::FR1,
+        Some("fr2") => Intrinsics::FR2,
+        Some("fr3") => Intrinsics::FR3,
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| {
+                format!("--intrinsics {path}: not fr1, fr2, fr3 or a readable camera.json")
+            })?;
+            serde_json::from_str::<crate::camera::CameraInfo>(&text)
+                .with_context(|| format!("--intrinsics {path}: not a valid camera.json"))?
+                .intrinsics()
+        }
+        None => seq
+            .camera
+            .map(|c| c.intrinsics())
+            .unwrap_or(Intrinsics::FR1),
+    })
+}
+
+/// Decodes one RGB-D pair; checks sizes against the intrinsics.
+pub fn load_rgbd(
+    seq: &tum::Sequence,
+    pair: &tum::FramePair,
+    k: &Intrinsics,
+) -> Result<(image::RgbImage, Vec<u16>)> {
+    let rgb = image::open(seq.dir.join(&pair.rgb))
+        .with_context(|| format!("cannot decode {}", pair.rgb))?
+        .to_rgb8();
+    let depth = match image::open(seq.dir.join(&pair.depth))
+        .with_context(|| format!("cannot decode {}", pair.depth))?
+    {
+        image::DynamicImage::ImageLuma16(d) => d.into_raw(),
+        other => bail!(
+            "{}: depth must be a 16-bit grey PNG, found {:?}",
+            pair.depth,
+            other.color()
+        ),
+    };
+    if rgb.width() != k.width || rgb.height() != k.height || depth.len() != k.pixel_count() {
+        bail!(
+            "{}: image size {}x{} does not match the intrinsics ({}x{})",
+            pair.rgb,
+            rgb.width(),
+            rgb.height(),
+            k.width,
+            k.height
+        );
+    }
+    Ok((rgb, depth))
+}
+
+/// Median and 99th percentile of a sample.
+fn quantiles(values: &[f64]) -> (f64, f64) {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return (0.0, 0.0);
+    }
+    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    (q(0.5), q(0.99))
+}
+
+fn odometry(a: OdometryArgs) -> Result<()> {
+    use crate::odometry::{OdometryConfig, TrackingState, VisualOdometry, integrate_gyro};
+    let seq = tum::Sequence::open(&a.tum)?;
+    let k = sequence_intrinsics(a.intrinsics.as_deref(), &seq)?;
+    let depth_scale = seq.camera.map(|c| c.depth_scale).unwrap_or(5000.0);
+    let use_gyro = !a.no_gyro && !seq.gyroscope.is_empty();
+    let mut vo = VisualOdometry::new(OdometryConfig::default(), k);
+    let bar = progress_bar(seq.frames.len() as u64, "odometry");
+    let mut traj = String::from(
+        "# timestamp tx ty tz qx qy qz qw (world_from_camera; world = first camera frame)\n",
+    );
+    let mut totals = Vec::with_capacity(seq.frames.len());
+    let mut stages: [Vec<f64>; 6] = Default::default();
+    let (mut lost, mut degraded, mut keyframes) = (0usize, 0usize, 0usize);
+    let mut inliers = Vec::with_capacity(seq.frames.len());
+    let mut prev_t: Option<f64> = None;
+    for pair in &seq.frames {
+        let (rgb, depth) = load_rgbd(&seq, pair, &k)?;
+        let gyro = match (use_gyro, prev_t) {
+            (true, Some(t0)) => integrate_gyro(&seq.gyroscope, t0, pair.rgb_t_s),
+            _ => None,
+        };
+        let out = vo.step(rgb.as_raw(), &depth, depth_scale, gyro);
+        prev_t = Some(pair.rgb_t_s);
+        tum::push_pose_line(&mut traj, pair.rgb_t_s, &out.world_from_camera);
+        let t = out.times;
+        totals.push(t.total_ms);
+        for (s, v) in stages.iter_mut().zip([
+            t.pyramid_ms,
+            t.features_ms,
+            t.rotation_ms,
+            t.matching_ms,
+            t.clique_ms,
+            t.refine_ms,
+        ]) {
+            s.push(v);
+        }
+        match out.health.state {
+            TrackingState::Lost => lost += 1,
+            TrackingState::Degraded => degraded += 1,
+            TrackingState::Ok => {}
+        }
+        keyframes += out.health.new_keyframe as usize;
+        inliers.push(out.health.inliers as f64);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    std::fs::write(&a.out, traj).with_context(|| format!("cannot write {}", a.out.display()))?;
+    let (median, p99) = quantiles(&totals);
+    let names = [
+        "pyramid",
+        "features",
+        "initial_rotation",
+        "matching",
+        "clique",
+        "refine",
+    ];
+    let stage_medians: serde_json::Map<String, serde_json::Value> = names
+        .iter()
+        .zip(&stages)
+        .map(|(n, v)| (format!("{n}_ms"), serde_json::json!(quantiles(v).0)))
+        .collect();
+    let report = serde_json::json!({
+        "frames": seq.frames.len(),
+        "lost_frames": lost,
+        "degraded_frames": degraded,
+        "keyframes": keyframes,
+        "inliers_median": quantiles(&inliers).0,
+        "ms_per_frame": { "median": median, "p99": p99, "mean": totals.iter().sum::<f64>() / totals.len().max(1) as f64 },
+        "stage_ms_median": stage_medians,
+        "gyro_prior": use_gyro,
+        "intrinsics": k,
+        "timing": "odometry only, from decoded images to pose; PNG decoding is not counted",
+    });
+    if let Some(path) = &a.report {
+        std::fs::write(path, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    println!(
+        "{} frames, {lost} lost, {degraded} degraded, {keyframes} key frames; {median:.2} ms/frame median, {p99:.2} ms p99 (odometry only); trajectory: {}",
+        seq.frames.len(),
+        a.out.display()
+    );
     Ok(())
 }
 

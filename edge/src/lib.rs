@@ -4,6 +4,8 @@
 //! - [`evaluation`]: ATE and RPE as the TUM benchmark tools define them.
 //! - [`camera`]: pinhole intrinsics and the glasses mount (camera frame x
 //!   right, y down, z forward).
+//! - [`vision`]: grey pyramids, FAST corners, patch descriptors.
+//! - [`odometry`]: FOVIS-style visual odometry with tracking health.
 //! - [`sim`]: the building simulator that stands in for the camera, the IMU
 //!   and the blind user: scene geometry, RGB-D rendering with Kinect noise,
 //!   a 9-DOF IMU, the walker who follows cues, and recording to TUM layout.
@@ -17,5 +19,7 @@ pub mod absolute_orientation;
 pub mod camera;
 pub mod cli;
 pub mod evaluation;
+pub mod odometry;
 pub mod sim;
 pub mod tum;
+pub mod vision;

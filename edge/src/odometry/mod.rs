@@ -1,0 +1,542 @@
+//! Visual odometry, FOVIS-style (Huang et al., ISRR 2011; the paper's
+//! Section 3.2): the camera's 6-DOF pose at frame rate from RGB-D frames.
+//!
+//! Per frame: grey conversion, Gaussian pyramid, FAST corners per level with
+//! an adaptive threshold and 80 x 80 buckets ([`features`]); the initial
+//! rotation from the SSD of 1/8-scale images ([`initial_rotation`]), seeded
+//! by a constant-velocity prediction or the gyroscope; mutual-best SAD
+//! matching of 80-byte patch descriptors inside a search window around each
+//! predicted position; the maximal clique of the rigidity-consistency graph
+//! ([`clique`]); Horn's absolute orientation on the clique; Gauss-Newton
+//! refinement of the bidirectional reprojection error, outlier removal,
+//! refinement again ([`refine`]). Motion is estimated against a key frame,
+//! which is replaced when fewer than `keyframe_inliers` inliers remain.
+//!
+//! Frames: camera x right, y down, z forward; the output is
+//! `world_from_camera`, starting at the pose given to [`VisualOdometry::reset`].
+//! Tracking health ([`Health`]) is part of every output: a lost frame keeps
+//! the last pose and says [`TrackingState::Lost`]; it is never hidden
+//! behind an identity motion.
+//!
+//! After warm-up, [`VisualOdometry::step`] does not allocate.
+
+pub mod clique;
+pub mod features;
+pub mod initial_rotation;
+pub mod refine;
+
+use std::time::Instant;
+
+use nalgebra::{Isometry3, Point3, Rotation3, UnitQuaternion, Vector2, Vector3};
+use serde::Serialize;
+
+use crate::absolute_orientation::HornAccumulator;
+use crate::camera::Intrinsics;
+use crate::vision::descriptor::sad;
+use clique::CliqueFinder;
+use features::{FEATURE_LEVELS, FeatureConfig, FeatureDetector, FrameFeatures, PYRAMID_LEVELS};
+use initial_rotation::RotationTemplate;
+use refine::{Correspondence, Pinhole, refine, reprojection_errors};
+
+/// Odometry settings (FOVIS defaults unless noted).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OdometryConfig {
+    /// Feature extraction.
+    pub features: FeatureConfig,
+    /// Search radius around a predicted position, level-0 pixels.
+    pub search_radius_px: f64,
+    /// Largest SAD of an accepted match (80 bytes: 20 grey levels each).
+    pub max_sad: u32,
+    /// Rigidity tolerance of the consistency graph, metres (FOVIS 0.1).
+    pub clique_threshold_m: f64,
+    /// Largest reprojection error of an inlier, pixels (FOVIS 1.5).
+    pub inlier_max_reprojection_px: f64,
+    /// Fewest inliers for an estimate (FOVIS 10).
+    pub min_inliers: usize,
+    /// Inliers at and above which tracking is `Ok` (below: `Degraded`).
+    pub ok_inliers: usize,
+    /// Replace the key frame below this many inliers (FOVIS 150).
+    pub keyframe_inliers: usize,
+    /// Most matches passed to the clique search (strongest first).
+    pub max_matches: usize,
+}
+
+impl Default for OdometryConfig {
+    fn default() -> Self {
+        OdometryConfig {
+            features: FeatureConfig::default(),
+            search_radius_px: 20.0,
+            max_sad: 80 * 20,
+            clique_threshold_m: 0.1,
+            inlier_max_reprojection_px: 1.5,
+            min_inliers: 10,
+            ok_inliers: 30,
+            keyframe_inliers: 150,
+            max_matches: 600,
+        }
+    }
+}
+
+/// How sure the odometry is of a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackingState {
+    /// Enough well-fitting inliers.
+    Ok,
+    /// An estimate, but on few inliers or a poor fit.
+    Degraded,
+    /// No estimate: the pose was not updated.
+    Lost,
+}
+
+/// Tracking health of one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Health {
+    /// The verdict.
+    pub state: TrackingState,
+    /// Features with depth in this frame.
+    pub features: usize,
+    /// Mutual-best matches to the key frame.
+    pub matches: usize,
+    /// Inliers of the final estimate.
+    pub inliers: usize,
+    /// Mean bidirectional reprojection error of the inliers, pixels.
+    pub reprojection_px: f64,
+    /// Whether this frame became the new key frame.
+    pub new_keyframe: bool,
+}
+
+/// Time spent per stage on one frame, milliseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct StageTimes {
+    /// Grey conversion and pyramid.
+    pub pyramid_ms: f64,
+    /// FAST, bucketing, depth, descriptors.
+    pub features_ms: f64,
+    /// Initial rotation.
+    pub rotation_ms: f64,
+    /// Descriptor matching.
+    pub matching_ms: f64,
+    /// Consistency graph and clique.
+    pub clique_ms: f64,
+    /// Horn, refinement, outlier removal.
+    pub refine_ms: f64,
+    /// Everything.
+    pub total_ms: f64,
+}
+
+/// One frame's result.
+#[derive(Debug, Clone, Copy)]
+pub struct OdometryOutput {
+    /// Camera pose in the world.
+    pub world_from_camera: Isometry3<f64>,
+    /// Tracking health.
+    pub health: Health,
+    /// Stage timings.
+    pub times: StageTimes,
+}
+
+/// The visual odometry; build once per camera, step every frame.
+pub struct VisualOdometry {
+    config: OdometryConfig,
+    intrinsics: Intrinsics,
+    cam: Pinhole,
+    detector: FeatureDetector,
+    reference: FrameFeatures,
+    current: FrameFeatures,
+    has_reference: bool,
+    template: RotationTemplate,
+    world_from_reference: Isometry3<f64>,
+    world_from_camera: Isometry3<f64>,
+    /// The previous frame relative to the key frame (`prev_from_ref`).
+    prev_from_ref: Isometry3<f64>,
+    /// Last inter-frame motion (`cur_from_prev`), the constant-velocity prior.
+    velocity: Isometry3<f64>,
+    // Scratch, reused every frame.
+    cell_start: Vec<u32>,
+    cell_items: Vec<u32>,
+    grid_cols: usize,
+    best_for_cur: Vec<(u32, u32)>,
+    matches: Vec<(u32, u32, u32)>,
+    corr: Vec<Correspondence>,
+    points_ref: Vec<Vector3<f64>>,
+    points_cur: Vec<Vector3<f64>>,
+    clique: Vec<usize>,
+    inliers: Vec<usize>,
+    clique_finder: CliqueFinder,
+}
+
+/// Side of the matching grid's cells, level-0 pixels.
+const GRID_CELL_PX: usize = 16;
+
+impl VisualOdometry {
+    /// An odometry for a camera with these intrinsics (with distortion: all
+    /// geometry is done on undistorted coordinates).
+    pub fn new(config: OdometryConfig, intrinsics: Intrinsics) -> VisualOdometry {
+        let (w, h) = (intrinsics.width as usize, intrinsics.height as usize);
+        let s = (1usize << (PYRAMID_LEVELS - 1)) as f64;
+        let top = PYRAMID_LEVELS - 1;
+        let grid_cols = w.div_ceil(GRID_CELL_PX);
+        let grid_rows = h.div_ceil(GRID_CELL_PX);
+        VisualOdometry {
+            config,
+            intrinsics,
+            cam: Pinhole {
+                f: (intrinsics.fx, intrinsics.fy),
+                c: (intrinsics.cx, intrinsics.cy),
+            },
+            detector: FeatureDetector::new(config.features, intrinsics),
+            reference: FrameFeatures::new(w, h),
+            current: FrameFeatures::new(w, h),
+            has_reference: false,
+            template: RotationTemplate::new(
+                w >> top,
+                h >> top,
+                (intrinsics.fx / s, intrinsics.fy / s),
+                (intrinsics.cx / s, intrinsics.cy / s),
+            ),
+            world_from_reference: Isometry3::identity(),
+            world_from_camera: Isometry3::identity(),
+            prev_from_ref: Isometry3::identity(),
+            velocity: Isometry3::identity(),
+            cell_start: vec![0; grid_cols * grid_rows * FEATURE_LEVELS + 1],
+            cell_items: Vec::with_capacity(4096),
+            grid_cols,
+            best_for_cur: Vec::with_capacity(4096),
+            matches: Vec::with_capacity(4096),
+            corr: Vec::with_capacity(4096),
+            points_ref: Vec::with_capacity(4096),
+            points_cur: Vec::with_capacity(4096),
+            clique: Vec::with_capacity(4096),
+            inliers: Vec::with_capacity(4096),
+            clique_finder: CliqueFinder::default(),
+        }
+    }
+
+    /// Forgets the key frame and starts again at `world_from_camera`.
+    pub fn reset(&mut self, world_from_camera: Isometry3<f64>) {
+        self.has_reference = false;
+        self.world_from_camera = world_from_camera;
+        self.world_from_reference = world_from_camera;
+        self.prev_from_ref = Isometry3::identity();
+        self.velocity = Isometry3::identity();
+    }
+
+    /// The current pose estimate.
+    pub fn pose(&self) -> Isometry3<f64> {
+        self.world_from_camera
+    }
+
+    /// Processes one RGB-D frame (8-bit RGB, depth in units of
+    /// `1 / depth_scale` m, 0 = none). `gyro_cur_from_prev` is the rotation
+    /// since the previous frame from a gyroscope, if there is one.
+    pub fn step(
+        &mut self,
+        rgb: &[u8],
+        depth: &[u16],
+        depth_scale: f64,
+        gyro_cur_from_prev: Option<Rotation3<f64>>,
+    ) -> OdometryOutput {
+        let t0 = Instant::now();
+        let mut times = StageTimes::default();
+        self.detector.pyramid_into(rgb, &mut self.current);
+        let t1 = Instant::now();
+        times.pyramid_ms = ms(t0, t1);
+        self.detector
+            .features_into(depth, depth_scale, &mut self.current);
+        let t2 = Instant::now();
+        times.features_ms = ms(t1, t2);
+        let features = self.current.features.len();
+
+        if !self.has_reference {
+            self.make_current_the_reference();
+            times.total_ms = ms(t0, Instant::now());
+            let state = if features >= self.config.min_inliers {
+                TrackingState::Ok
+            } else {
+                TrackingState::Lost
+            };
+            self.has_reference = state != TrackingState::Lost;
+            let health = Health {
+                state,
+                features,
+                matches: 0,
+                inliers: features,
+                reprojection_px: 0.0,
+                new_keyframe: true,
+            };
+            return OdometryOutput {
+                world_from_camera: self.world_from_camera,
+                health,
+                times,
+            };
+        }
+
+        // Prediction: constant velocity, rotation from the gyroscope if any,
+        // then the rotation refined on the small images.
+        let mut velocity = self.velocity;
+        if let Some(r) = gyro_cur_from_prev {
+            velocity.rotation = UnitQuaternion::from_rotation_matrix(&r);
+        }
+        let mut predicted = velocity * self.prev_from_ref;
+        let top = &self.current.pyramid.levels[PYRAMID_LEVELS - 1];
+        if let Some((r, _)) =
+            self.template
+                .estimate(top, predicted.rotation.to_rotation_matrix(), 8)
+        {
+            predicted.rotation = UnitQuaternion::from_rotation_matrix(&r);
+        }
+        let t3 = Instant::now();
+        times.rotation_ms = ms(t2, t3);
+
+        self.match_features(&predicted);
+        let t4 = Instant::now();
+        times.matching_ms = ms(t3, t4);
+        let matches = self.matches.len();
+
+        self.points_ref.clear();
+        self.points_cur.clear();
+        self.corr.clear();
+        for &(i, j, _) in &self.matches {
+            let (a, b) = (
+                &self.reference.features[i as usize],
+                &self.current.features[j as usize],
+            );
+            self.points_ref.push(a.point);
+            self.points_cur.push(b.point);
+            self.corr.push(Correspondence {
+                ref_point: a.point,
+                cur_point: b.point,
+                ref_px: Vector2::new(a.rect[0], a.rect[1]),
+                cur_px: Vector2::new(b.rect[0], b.rect[1]),
+            });
+        }
+        self.clique_finder.find(
+            &self.points_ref,
+            &self.points_cur,
+            self.config.clique_threshold_m,
+            &mut self.clique,
+        );
+        let t5 = Instant::now();
+        times.clique_ms = ms(t4, t5);
+
+        let estimate = self.estimate_motion();
+        let t6 = Instant::now();
+        times.refine_ms = ms(t5, t6);
+
+        let health = match estimate {
+            Some((cur_from_ref, reprojection_px)) => {
+                let inliers = self.inliers.len();
+                self.world_from_camera = self.world_from_reference * cur_from_ref.inverse();
+                self.velocity = cur_from_ref * self.prev_from_ref.inverse();
+                let state = if inliers >= self.config.ok_inliers && reprojection_px <= 1.0 {
+                    TrackingState::Ok
+                } else {
+                    TrackingState::Degraded
+                };
+                let new_keyframe = inliers < self.config.keyframe_inliers;
+                if new_keyframe {
+                    self.make_current_the_reference();
+                } else {
+                    self.prev_from_ref = cur_from_ref;
+                }
+                Health {
+                    state,
+                    features,
+                    matches,
+                    inliers,
+                    reprojection_px,
+                    new_keyframe,
+                }
+            }
+            None => {
+                // Lost: keep the last pose, say so, and track on from here.
+                self.velocity = Isometry3::identity();
+                self.make_current_the_reference();
+                Health {
+                    state: TrackingState::Lost,
+                    features,
+                    matches,
+                    inliers: self.inliers.len(),
+                    reprojection_px: f64::NAN,
+                    new_keyframe: true,
+                }
+            }
+        };
+        times.total_ms = ms(t0, Instant::now());
+        OdometryOutput {
+            world_from_camera: self.world_from_camera,
+            health,
+            times,
+        }
+    }
+
+    fn make_current_the_reference(&mut self) {
+        std::mem::swap(&mut self.reference, &mut self.current);
+        self.template
+            .set_reference(&self.reference.pyramid.levels[PYRAMID_LEVELS - 1]);
+        self.world_from_reference = self.world_from_camera;
+        self.prev_from_ref = Isometry3::identity();
+    }
+
+    /// Mutual-best SAD matches of reference features to current features of
+    /// the same level near their predicted positions; fills `self.matches`
+    /// with (reference index, current index, SAD), best first, capped.
+    fn match_features(&mut self, cur_from_ref: &Isometry3<f64>) {
+        let k = self.intrinsics;
+        let (w, h) = (k.width as usize, k.height as usize);
+        let cols = self.grid_cols;
+        let rows = h.div_ceil(GRID_CELL_PX);
+        let cells = cols * rows;
+        // Counting sort of current features into (level, cell).
+        let cell_of = |level: usize, x: f32, y: f32| {
+            let cx = (x.max(0.0) as usize / GRID_CELL_PX).min(cols - 1);
+            let cy = (y.max(0.0) as usize / GRID_CELL_PX).min(rows - 1);
+            level * cells + cy * cols + cx
+        };
+        self.cell_start.fill(0);
+        for f in &self.current.features {
+            self.cell_start[cell_of(f.level as usize, f.x, f.y) + 1] += 1;
+        }
+        for i in 1..self.cell_start.len() {
+            self.cell_start[i] += self.cell_start[i - 1];
+        }
+        self.cell_items.clear();
+        self.cell_items.resize(self.current.features.len(), 0);
+        {
+            // Fill using a running cursor per cell (reuse best_for_cur as it).
+            self.best_for_cur.clear();
+            self.best_for_cur.extend(
+                self.cell_start[..self.cell_start.len() - 1]
+                    .iter()
+                    .map(|&s| (s, 0)),
+            );
+            for (j, f) in self.current.features.iter().enumerate() {
+                let c = cell_of(f.level as usize, f.x, f.y);
+                let slot = self.best_for_cur[c].0 as usize;
+                self.cell_items[slot] = j as u32;
+                self.best_for_cur[c].0 += 1;
+            }
+        }
+        self.best_for_cur.clear();
+        self.best_for_cur
+            .resize(self.current.features.len(), (u32::MAX, u32::MAX));
+        self.matches.clear();
+        let r = self.config.search_radius_px;
+        for (i, a) in self.reference.features.iter().enumerate() {
+            let p = cur_from_ref * Point3::from(a.point);
+            if p.z <= 0.05 {
+                continue;
+            }
+            let (u, v) = k.distort_to_pixel(p.x / p.z, p.y / p.z);
+            if u < -r || v < -r || u > w as f64 + r || v > h as f64 + r {
+                continue;
+            }
+            let level = a.level as usize;
+            let c0 = (((u - r).max(0.0) as usize) / GRID_CELL_PX).min(cols - 1);
+            let c1 = (((u + r).max(0.0) as usize) / GRID_CELL_PX).min(cols - 1);
+            let r0 = (((v - r).max(0.0) as usize) / GRID_CELL_PX).min(rows - 1);
+            let r1 = (((v + r).max(0.0) as usize) / GRID_CELL_PX).min(rows - 1);
+            let mut best = (u32::MAX, u32::MAX);
+            for cy in r0..=r1 {
+                for cx in c0..=c1 {
+                    let cell = level * cells + cy * cols + cx;
+                    for &j in &self.cell_items
+                        [self.cell_start[cell] as usize..self.cell_start[cell + 1] as usize]
+                    {
+                        let b = &self.current.features[j as usize];
+                        let (dx, dy) = (b.x as f64 - u, b.y as f64 - v);
+                        if dx * dx + dy * dy > r * r {
+                            continue;
+                        }
+                        let s = sad(&a.desc, &b.desc);
+                        if s < best.1 {
+                            best = (j, s);
+                        }
+                        if s < self.best_for_cur[j as usize].1 {
+                            self.best_for_cur[j as usize] = (i as u32, s);
+                        }
+                    }
+                }
+            }
+            if best.1 <= self.config.max_sad {
+                self.matches.push((i as u32, best.0, best.1));
+            }
+        }
+        // Mutual best only.
+        let best_for_cur = &self.best_for_cur;
+        self.matches
+            .retain(|&(i, j, _)| best_for_cur[j as usize].0 == i);
+        if self.matches.len() > self.config.max_matches {
+            self.matches.sort_unstable_by_key(|m| (m.2, m.0));
+            self.matches.truncate(self.config.max_matches);
+        }
+    }
+
+    /// Horn on the clique, refinement, outlier removal, refinement again.
+    /// Returns `cur_from_ref` and the inliers' mean reprojection error.
+    fn estimate_motion(&mut self) -> Option<(Isometry3<f64>, f64)> {
+        self.inliers.clear();
+        if self.clique.len() < self.config.min_inliers {
+            return None;
+        }
+        let mut acc = HornAccumulator::default();
+        for &i in &self.clique {
+            acc.add(&self.corr[i].ref_point, &self.corr[i].cur_point, 1.0);
+        }
+        let mut m = acc.solve()?;
+        if !refine(&mut m, &self.corr, &self.clique, &self.cam, 6) {
+            return None;
+        }
+        let limit = self.config.inlier_max_reprojection_px;
+        for &i in &self.clique {
+            let (f, b) = reprojection_errors(&m, &self.corr[i], &self.cam);
+            if f < limit && b < limit {
+                self.inliers.push(i);
+            }
+        }
+        if self.inliers.len() < self.config.min_inliers {
+            return None;
+        }
+        if !refine(&mut m, &self.corr, &self.inliers, &self.cam, 6) {
+            return None;
+        }
+        let mut sum = 0.0;
+        for &i in &self.inliers {
+            let (f, b) = reprojection_errors(&m, &self.corr[i], &self.cam);
+            sum += 0.5 * (f + b);
+        }
+        let mean = sum / self.inliers.len() as f64;
+        // A motion no person's head makes in one frame is an outlier fit.
+        if m.translation.vector.norm() > 0.5 || m.rotation.angle() > 0.8 || !mean.is_finite() {
+            return None;
+        }
+        Some((m, mean))
+    }
+}
+
+fn ms(a: Instant, b: Instant) -> f64 {
+    (b - a).as_secs_f64() * 1e3
+}
+
+/// Rotation of the camera between two times from gyroscope samples (rad/s,
+/// camera frame): `cur_from_prev`, integrating the rates over `(t0, t1]`.
+pub fn integrate_gyro(samples: &[(f64, Vector3<f64>)], t0: f64, t1: f64) -> Option<Rotation3<f64>> {
+    let start = samples.partition_point(|s| s.0 <= t0);
+    let mut prev_from_cur = Rotation3::identity();
+    let mut t = t0;
+    let mut any = false;
+    for s in &samples[start..] {
+        let end = s.0.min(t1);
+        if end > t {
+            // Body rates: orientation prev_from_cur grows by exp(w dt).
+            prev_from_cur *= Rotation3::new(s.1 * (end - t));
+            t = end;
+            any = true;
+        }
+        if s.0 >= t1 {
+            break;
+        }
+    }
+    any.then(|| prev_from_cur.inverse())
+}

@@ -1,0 +1,272 @@
+//! FAST-9 corners (Rosten & Drummond 2006) with 3x3 non-maximum
+//! suppression, an adaptive threshold, and bucketing that keeps the
+//! strongest corners of each image cell (FOVIS: 80 x 80 px, 25 per bucket).
+//!
+//! A pixel is a corner when 9 contiguous pixels of the 16 on a radius-3
+//! circle are all brighter than centre + t or all darker than centre - t.
+//! Score: the summed excess over the threshold of the winning side.
+
+use super::image::Gray;
+
+/// The radius-3 Bresenham circle, clockwise from the top.
+const CIRCLE: [(isize, isize); 16] = [
+    (0, -3),
+    (1, -3),
+    (2, -2),
+    (3, -1),
+    (3, 0),
+    (3, 1),
+    (2, 2),
+    (1, 3),
+    (0, 3),
+    (-1, 3),
+    (-2, 2),
+    (-3, 1),
+    (-3, 0),
+    (-3, -1),
+    (-2, -2),
+    (-1, -3),
+];
+
+/// A detected corner in its level's pixel coordinates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Corner {
+    /// Column, pixels.
+    pub x: u16,
+    /// Row, pixels.
+    pub y: u16,
+    /// Corner strength.
+    pub score: u16,
+}
+
+/// Whether a 16-bit circular mask has a run of at least 9 set bits.
+#[inline(always)]
+fn has_run_of_nine(mask: u16) -> bool {
+    let m = mask as u32 | ((mask as u32) << 16);
+    let mut r = m;
+    for s in 1..9 {
+        r &= m >> s;
+    }
+    r != 0
+}
+
+/// Detects FAST-9 corners of `img` at least `border` pixels from the edge,
+/// keeps local maxima of the score (3x3), and appends them to `out`.
+/// `scores` is scratch space (resized to the image).
+pub fn detect_into(
+    img: &Gray,
+    threshold: u8,
+    border: usize,
+    scores: &mut Vec<u16>,
+    out: &mut Vec<Corner>,
+) {
+    let (w, h) = (img.width, img.height);
+    let border = border.max(3);
+    scores.clear();
+    scores.resize(w * h, 0);
+    if w <= 2 * border || h <= 2 * border {
+        return;
+    }
+    let offsets: [isize; 16] = CIRCLE.map(|(dx, dy)| dy * w as isize + dx);
+    let t = threshold as i16;
+    let d = &img.data;
+    for y in border..h - border {
+        for x in border..w - border {
+            let k = y * w + x;
+            let c = d[k] as i16;
+            let (hi, lo) = (c + t, c - t);
+            let at = |i: usize| d[(k as isize + offsets[i]) as usize] as i16;
+            // Quick rejection: a 9-arc covers at least two compass points.
+            let (n, e, s, wv) = (at(0), at(4), at(8), at(12));
+            let bright = (n > hi) as u8 + (e > hi) as u8 + (s > hi) as u8 + (wv > hi) as u8;
+            let dark = (n < lo) as u8 + (e < lo) as u8 + (s < lo) as u8 + (wv < lo) as u8;
+            if bright < 2 && dark < 2 {
+                continue;
+            }
+            let (mut bmask, mut dmask) = (0u16, 0u16);
+            let (mut bsum, mut dsum) = (0i32, 0i32);
+            for i in 0..16 {
+                let v = at(i);
+                if v > hi {
+                    bmask |= 1 << i;
+                    bsum += (v - hi) as i32;
+                } else if v < lo {
+                    dmask |= 1 << i;
+                    dsum += (lo - v) as i32;
+                }
+            }
+            let score = if bright >= 2 && has_run_of_nine(bmask) {
+                bsum
+            } else if dark >= 2 && has_run_of_nine(dmask) {
+                dsum
+            } else {
+                0
+            };
+            scores[k] = score.clamp(0, u16::MAX as i32 - 1) as u16 + (score > 0) as u16;
+        }
+    }
+    for y in border..h - border {
+        for x in border..w - border {
+            let k = y * w + x;
+            let s = scores[k];
+            if s == 0 {
+                continue;
+            }
+            // Strict maximum over earlier neighbours, >= over later ones, so
+            // plateaus keep exactly one corner.
+            let before = [k - w - 1, k - w, k - w + 1, k - 1];
+            let after = [k + 1, k + w - 1, k + w, k + w + 1];
+            if before.iter().all(|&j| s > scores[j]) && after.iter().all(|&j| s >= scores[j]) {
+                out.push(Corner {
+                    x: x as u16,
+                    y: y as u16,
+                    score: s,
+                });
+            }
+        }
+    }
+}
+
+/// Keeps the `per_bucket` strongest corners of each `bucket_px` square cell.
+/// Sorts `corners` in place (no allocation) and truncates it.
+pub fn bucket(corners: &mut Vec<Corner>, width: usize, bucket_px: usize, per_bucket: usize) {
+    let cols = width.div_ceil(bucket_px);
+    let key = |c: &Corner| (c.y as usize / bucket_px) * cols + c.x as usize / bucket_px;
+    corners.sort_unstable_by(|a, b| {
+        key(a)
+            .cmp(&key(b))
+            .then(b.score.cmp(&a.score))
+            .then((a.y, a.x).cmp(&(b.y, b.x)))
+    });
+    let mut kept = 0;
+    let mut i = 0;
+    while i < corners.len() {
+        let k = key(&corners[i]);
+        let mut j = i;
+        while j < corners.len() && key(&corners[j]) == k {
+            if j - i < per_bucket {
+                corners[kept] = corners[j];
+                kept += 1;
+            }
+            j += 1;
+        }
+        i = j;
+    }
+    corners.truncate(kept);
+}
+
+/// Adjusts a FAST threshold toward a target corner count (FOVIS-style
+/// proportional step, bounded to `[min, max]`).
+pub fn adapt_threshold(threshold: u8, found: usize, target: usize, min: u8, max: u8) -> u8 {
+    let ratio = found as f32 / target.max(1) as f32;
+    let next = if ratio > 1.2 {
+        threshold as f32 * (1.0 + (0.25 * (ratio - 1.0)).min(0.3)) + 1.0
+    } else if ratio < 0.8 {
+        threshold as f32 * (1.0 - (0.25 * (1.0 - ratio)).min(0.3)) - 1.0
+    } else {
+        threshold as f32
+    };
+    next.round().clamp(min as f32, max as f32) as u8
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A dark image with bright squares: their corners are FAST corners.
+    fn squares() -> Gray {
+        let mut g = Gray::new(64, 48);
+        g.data.fill(40);
+        for (x0, y0) in [(10usize, 10usize), (36, 20)] {
+            for y in y0..y0 + 12 {
+                for x in x0..x0 + 12 {
+                    g.data[y * 64 + x] = 200;
+                }
+            }
+        }
+        g
+    }
+
+    #[test]
+    fn finds_the_corners_of_synthetic_squares() {
+        let g = squares();
+        let (mut scores, mut out) = (Vec::new(), Vec::new());
+        detect_into(&g, 30, 3, &mut scores, &mut out);
+        // Each square has 4 corners; every detection is within 2 px of one.
+        let truth = [
+            (10, 10),
+            (21, 10),
+            (10, 21),
+            (21, 21),
+            (36, 20),
+            (47, 20),
+            (36, 31),
+            (47, 31),
+        ];
+        for &(tx, ty) in &truth {
+            assert!(
+                out.iter()
+                    .any(|c| (c.x as i32 - tx).abs() <= 2 && (c.y as i32 - ty).abs() <= 2),
+                "corner ({tx}, {ty}) in {out:?}"
+            );
+        }
+        for c in &out {
+            assert!(
+                truth
+                    .iter()
+                    .any(|&(tx, ty)| (c.x as i32 - tx).abs() <= 2 && (c.y as i32 - ty).abs() <= 2),
+                "spurious {c:?}"
+            );
+        }
+        // Edges and flat areas are not corners.
+        assert!(out.len() <= 16, "{}", out.len());
+    }
+
+    #[test]
+    fn flat_image_and_high_threshold_give_nothing() {
+        let g = squares();
+        let (mut scores, mut out) = (Vec::new(), Vec::new());
+        detect_into(&g, 200, 3, &mut scores, &mut out);
+        assert!(out.is_empty());
+        let flat = Gray::new(32, 32);
+        detect_into(&flat, 5, 3, &mut scores, &mut out);
+        assert!(out.is_empty());
+    }
+
+    #[test]
+    fn run_of_nine_wraps_around() {
+        assert!(has_run_of_nine(0b1111_0000_0001_1111));
+        assert!(!has_run_of_nine(0b0111_0000_0001_1111));
+        assert!(has_run_of_nine(0x01FF));
+    }
+
+    #[test]
+    fn bucketing_keeps_the_strongest_per_cell() {
+        let mut c: Vec<Corner> = (0..50)
+            .map(|i| Corner {
+                x: (i % 10) as u16,
+                y: 0,
+                score: i as u16,
+            })
+            .collect();
+        c.push(Corner {
+            x: 90,
+            y: 5,
+            score: 1,
+        });
+        bucket(&mut c, 160, 80, 3);
+        assert_eq!(c.len(), 4);
+        assert_eq!(
+            c.iter().map(|k| k.score).collect::<Vec<_>>(),
+            [49, 48, 47, 1]
+        );
+    }
+
+    #[test]
+    fn threshold_adapts_toward_the_target() {
+        assert!(adapt_threshold(20, 3000, 1000, 5, 80) > 20);
+        assert!(adapt_threshold(20, 100, 1000, 5, 80) < 20);
+        assert_eq!(adapt_threshold(20, 1000, 1000, 5, 80), 20);
+        assert_eq!(adapt_threshold(6, 0, 1000, 5, 80), 5);
+    }
+}

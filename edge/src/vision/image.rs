@@ -1,0 +1,164 @@
+//! 8-bit grey images, Gaussian smoothing and pyramids, all writing into
+//! buffers sized once (no allocation per frame).
+
+/// An 8-bit grey image, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gray {
+    /// Width, pixels.
+    pub width: usize,
+    /// Height, pixels.
+    pub height: usize,
+    /// Pixels, `y * width + x`.
+    pub data: Vec<u8>,
+}
+
+impl Gray {
+    /// A black image.
+    pub fn new(width: usize, height: usize) -> Gray {
+        Gray {
+            width,
+            height,
+            data: vec![0; width * height],
+        }
+    }
+
+    /// The pixel at (x, y).
+    #[inline(always)]
+    pub fn at(&self, x: usize, y: usize) -> u8 {
+        self.data[y * self.width + x]
+    }
+
+    /// Bilinear sample at a real position (clamped to the image).
+    #[inline]
+    pub fn sample(&self, x: f32, y: f32) -> f32 {
+        let x = x.clamp(0.0, (self.width - 1) as f32 - 1e-3);
+        let y = y.clamp(0.0, (self.height - 1) as f32 - 1e-3);
+        let (x0, y0) = (x as usize, y as usize);
+        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+        let i = y0 * self.width + x0;
+        let (a, b) = (self.data[i] as f32, self.data[i + 1] as f32);
+        let (c, d) = (
+            self.data[i + self.width] as f32,
+            self.data[i + self.width + 1] as f32,
+        );
+        (a + (b - a) * fx) * (1.0 - fy) + (c + (d - c) * fx) * fy
+    }
+}
+
+/// Grey from 8-bit RGB as (R + G + B) / 3 (what the libfovis reference run
+/// used).
+pub fn gray_from_rgb_into(rgb: &[u8], out: &mut Gray) {
+    debug_assert_eq!(rgb.len(), 3 * out.data.len());
+    for (g, px) in out.data.iter_mut().zip(rgb.chunks_exact(3)) {
+        *g = ((px[0] as u16 + px[1] as u16 + px[2] as u16) / 3) as u8;
+    }
+}
+
+/// Separable 5-tap binomial blur [1 4 6 4 1] / 16 (a Gaussian with sigma
+/// about 1 pixel), borders clamped. `tmp` holds the horizontal pass.
+pub fn blur_into(src: &Gray, tmp: &mut Vec<u16>, dst: &mut Gray) {
+    let (w, h) = (src.width, src.height);
+    tmp.resize(w * h, 0);
+    for y in 0..h {
+        let row = &src.data[y * w..(y + 1) * w];
+        let out = &mut tmp[y * w..(y + 1) * w];
+        for x in 0..w {
+            let p = |dx: isize| row[(x as isize + dx).clamp(0, w as isize - 1) as usize] as u16;
+            out[x] = p(-2) + 4 * p(-1) + 6 * p(0) + 4 * p(1) + p(2);
+        }
+    }
+    for y in 0..h {
+        let r = |dy: isize| (y as isize + dy).clamp(0, h as isize - 1) as usize * w;
+        let (a, b, c, d, e) = (r(-2), r(-1), r(0), r(1), r(2));
+        let out = &mut dst.data[y * w..(y + 1) * w];
+        for x in 0..w {
+            let s = tmp[a + x] as u32
+                + 4 * tmp[b + x] as u32
+                + 6 * tmp[c + x] as u32
+                + 4 * tmp[d + x] as u32
+                + tmp[e + x] as u32;
+            out[x] = ((s + 128) >> 8) as u8;
+        }
+    }
+}
+
+/// Halves a (blurred) image: dst(x, y) = src(2x, 2y).
+pub fn downsample_into(src: &Gray, dst: &mut Gray) {
+    for y in 0..dst.height {
+        for x in 0..dst.width {
+            dst.data[y * dst.width + x] = src.data[2 * y * src.width + 2 * x];
+        }
+    }
+}
+
+/// A Gaussian pyramid: level 0 is the smoothed input, each further level
+/// the previous one blurred and halved.
+#[derive(Debug, Clone)]
+pub struct Pyramid {
+    /// The levels, finest first.
+    pub levels: Vec<Gray>,
+    blurred: Vec<Gray>,
+    tmp: Vec<u16>,
+}
+
+impl Pyramid {
+    /// A pyramid of `count` levels for `width` x `height` images.
+    pub fn new(width: usize, height: usize, count: usize) -> Pyramid {
+        let levels: Vec<Gray> = (0..count)
+            .map(|l| Gray::new(width >> l, height >> l))
+            .collect();
+        let blurred = levels.clone();
+        Pyramid {
+            levels,
+            blurred,
+            tmp: Vec::with_capacity(width * height),
+        }
+    }
+
+    /// Builds all levels from a grey image of the pyramid's size.
+    pub fn build(&mut self, gray: &Gray) {
+        blur_into(gray, &mut self.tmp, &mut self.levels[0]);
+        for l in 1..self.levels.len() {
+            blur_into(&self.levels[l - 1], &mut self.tmp, &mut self.blurred[l - 1]);
+            let (done, rest) = self.levels.split_at_mut(l);
+            let _ = done;
+            downsample_into(&self.blurred[l - 1], &mut rest[0]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blur_keeps_flat_images_flat_and_smooths_an_impulse() {
+        let mut img = Gray::new(20, 10);
+        img.data.fill(100);
+        let (mut tmp, mut out) = (Vec::new(), Gray::new(20, 10));
+        blur_into(&img, &mut tmp, &mut out);
+        assert!(out.data.iter().all(|&v| v == 100));
+        img.data.fill(0);
+        img.data[5 * 20 + 10] = 255;
+        blur_into(&img, &mut tmp, &mut out);
+        // Centre weight 36/256 of 255, neighbours 24/256.
+        assert_eq!(out.at(10, 5), 36);
+        assert_eq!(out.at(11, 5), 24);
+        assert_eq!(out.at(13, 5), 0);
+    }
+
+    #[test]
+    fn pyramid_halves_each_level_and_keeps_mean_brightness() {
+        let mut img = Gray::new(64, 48);
+        for (i, v) in img.data.iter_mut().enumerate() {
+            *v = ((i % 64) * 4) as u8;
+        }
+        let mut p = Pyramid::new(64, 48, 3);
+        p.build(&img);
+        assert_eq!((p.levels[2].width, p.levels[2].height), (16, 12));
+        let mean = |g: &Gray| g.data.iter().map(|&v| v as f64).sum::<f64>() / g.data.len() as f64;
+        assert!((mean(&p.levels[0]) - mean(&p.levels[2])).abs() < 8.0);
+        // A horizontal ramp stays a ramp.
+        assert!(p.levels[1].at(20, 5) > p.levels[1].at(10, 5));
+    }
+}
