@@ -67,42 +67,64 @@ pub fn detect_into(
     if w <= 2 * border || h <= 2 * border {
         return;
     }
-    let offsets: [isize; 16] = CIRCLE.map(|(dx, dy)| dy * w as isize + dx);
-    let t = threshold as i16;
+    let n = w - 2 * border;
+    // Row buffers: thresholds and the 16-bit bright/dark masks of every
+    // pixel, built one circle position at a time so the loops vectorise.
+    let mut hi = [0u8; MAX_ROW];
+    let mut lo = [0u8; MAX_ROW];
+    let mut bright = [0u16; MAX_ROW];
+    let mut dark = [0u16; MAX_ROW];
+    assert!(n <= MAX_ROW, "image rows wider than {MAX_ROW} pixels");
+    let (hi, lo, bright, dark) = (&mut hi[..n], &mut lo[..n], &mut bright[..n], &mut dark[..n]);
     let d = &img.data;
     for y in border..h - border {
-        for x in border..w - border {
-            let k = y * w + x;
-            let c = d[k] as i16;
-            let (hi, lo) = (c + t, c - t);
-            let at = |i: usize| d[(k as isize + offsets[i]) as usize] as i16;
-            // Quick rejection: a 9-arc covers at least two compass points.
-            let (n, e, s, wv) = (at(0), at(4), at(8), at(12));
-            let bright = (n > hi) as u8 + (e > hi) as u8 + (s > hi) as u8 + (wv > hi) as u8;
-            let dark = (n < lo) as u8 + (e < lo) as u8 + (s < lo) as u8 + (wv < lo) as u8;
-            if bright < 2 && dark < 2 {
+        let centre = &d[y * w + border..y * w + border + n];
+        for ((h_, l_), &c) in hi.iter_mut().zip(lo.iter_mut()).zip(centre) {
+            *h_ = c.saturating_add(threshold);
+            *l_ = c.saturating_sub(threshold);
+        }
+        bright.fill(0);
+        dark.fill(0);
+        for (i, &(dx, dy)) in CIRCLE.iter().enumerate() {
+            let start = ((y as isize + dy) as usize) * w + (border as isize + dx) as usize;
+            let src = &d[start..start + n];
+            for ((((b, k), &v), &h_), &l_) in bright
+                .iter_mut()
+                .zip(dark.iter_mut())
+                .zip(src)
+                .zip(hi.iter())
+                .zip(lo.iter())
+            {
+                *b |= ((v > h_) as u16) << i;
+                *k |= ((v < l_) as u16) << i;
+            }
+        }
+        let score_row = &mut scores[y * w + border..y * w + border + n];
+        for x in 0..n {
+            let (bm, dm) = (bright[x], dark[x]);
+            if bm | dm == 0 {
                 continue;
             }
-            let (mut bmask, mut dmask) = (0u16, 0u16);
-            let (mut bsum, mut dsum) = (0i32, 0i32);
-            for i in 0..16 {
-                let v = at(i);
-                if v > hi {
-                    bmask |= 1 << i;
-                    bsum += (v - hi) as i32;
-                } else if v < lo {
-                    dmask |= 1 << i;
-                    dsum += (lo - v) as i32;
+            let mask = if has_run_of_nine(bm) {
+                bm
+            } else if has_run_of_nine(dm) {
+                dm
+            } else {
+                continue;
+            };
+            // Score: summed excess over the threshold on the winning side.
+            let c = centre[x] as i32;
+            let t = threshold as i32;
+            let mut score = 0i32;
+            for (i, &(dx, dy)) in CIRCLE.iter().enumerate() {
+                if mask & (1 << i) != 0 {
+                    let v = d
+                        [((y as isize + dy) as usize) * w + (border + x).wrapping_add_signed(dx)]
+                        as i32;
+                    score += (v - c).abs() - t;
                 }
             }
-            let score = if bright >= 2 && has_run_of_nine(bmask) {
-                bsum
-            } else if dark >= 2 && has_run_of_nine(dmask) {
-                dsum
-            } else {
-                0
-            };
-            scores[k] = score.clamp(0, u16::MAX as i32 - 1) as u16 + (score > 0) as u16;
+            score_row[x] = (score.max(0) as u32 + 1).min(u16::MAX as u32) as u16;
         }
     }
     for y in border..h - border {
@@ -126,6 +148,9 @@ pub fn detect_into(
         }
     }
 }
+
+/// Widest image row the detector handles (stack buffers), pixels.
+const MAX_ROW: usize = 2048;
 
 /// Keeps the `per_bucket` strongest corners of each `bucket_px` square cell.
 /// Sorts `corners` in place (no allocation) and truncates it.

@@ -54,31 +54,72 @@ pub fn gray_from_rgb_into(rgb: &[u8], out: &mut Gray) {
     }
 }
 
+/// Horizontal 5-tap [1 4 6 4 1] sums of one row at columns `x0, x0 + step,
+/// ...` (clamped borders), written to `out` (u16: at most 16 x 255).
+#[inline]
+fn row_taps(row: &[u8], step: usize, out: &mut [u16]) {
+    let w = row.len();
+    let px = |x: isize| row[x.clamp(0, w as isize - 1) as usize] as u16;
+    for (i, o) in out.iter_mut().enumerate() {
+        let x = i * step;
+        *o = if x >= 2 && x + 2 < w {
+            row[x - 2] as u16
+                + 4 * row[x - 1] as u16
+                + 6 * row[x] as u16
+                + 4 * row[x + 1] as u16
+                + row[x + 2] as u16
+        } else {
+            let x = x as isize;
+            px(x - 2) + 4 * px(x - 1) + 6 * px(x) + 4 * px(x + 1) + px(x + 2)
+        };
+    }
+}
+
+/// Vertical 5-tap pass over five rows of horizontal sums into one output
+/// row: ((a + 4b + 6c + 4d + e) + 128) >> 8 (fits u16: at most 65280 + 128).
+#[inline]
+fn column_taps(rows: [&[u16]; 5], out: &mut [u8]) {
+    let [a, b, c, d, e] = rows;
+    for (i, o) in out.iter_mut().enumerate() {
+        let s = a[i] + 4 * b[i] + 6 * c[i] + 4 * d[i] + e[i];
+        *o = ((s as u32 + 128) >> 8) as u8;
+    }
+}
+
 /// Separable 5-tap binomial blur [1 4 6 4 1] / 16 (a Gaussian with sigma
 /// about 1 pixel), borders clamped. `tmp` holds the horizontal pass.
 pub fn blur_into(src: &Gray, tmp: &mut Vec<u16>, dst: &mut Gray) {
+    blur_step_into(src, 1, tmp, dst);
+}
+
+/// Blur and halve in one pass (the blur evaluated only where the halved
+/// image samples it): dst(x, y) = blur(src)(2x, 2y).
+pub fn blur_downsample_into(src: &Gray, tmp: &mut Vec<u16>, dst: &mut Gray) {
+    blur_step_into(src, 2, tmp, dst);
+}
+
+fn blur_step_into(src: &Gray, step: usize, tmp: &mut Vec<u16>, dst: &mut Gray) {
     let (w, h) = (src.width, src.height);
-    tmp.resize(w * h, 0);
+    let (ow, oh) = (dst.width, dst.height);
+    debug_assert!(ow * step <= w + step - 1 && oh * step <= h + step - 1);
+    tmp.resize(ow * h, 0);
     for y in 0..h {
-        let row = &src.data[y * w..(y + 1) * w];
-        let out = &mut tmp[y * w..(y + 1) * w];
-        for x in 0..w {
-            let p = |dx: isize| row[(x as isize + dx).clamp(0, w as isize - 1) as usize] as u16;
-            out[x] = p(-2) + 4 * p(-1) + 6 * p(0) + 4 * p(1) + p(2);
-        }
+        row_taps(
+            &src.data[y * w..(y + 1) * w],
+            step,
+            &mut tmp[y * ow..(y + 1) * ow],
+        );
     }
-    for y in 0..h {
-        let r = |dy: isize| (y as isize + dy).clamp(0, h as isize - 1) as usize * w;
-        let (a, b, c, d, e) = (r(-2), r(-1), r(0), r(1), r(2));
-        let out = &mut dst.data[y * w..(y + 1) * w];
-        for x in 0..w {
-            let s = tmp[a + x] as u32
-                + 4 * tmp[b + x] as u32
-                + 6 * tmp[c + x] as u32
-                + 4 * tmp[d + x] as u32
-                + tmp[e + x] as u32;
-            out[x] = ((s + 128) >> 8) as u8;
-        }
+    let row = |y: isize| {
+        let y = y.clamp(0, h as isize - 1) as usize;
+        &tmp[y * ow..(y + 1) * ow]
+    };
+    for oy in 0..oh {
+        let y = (oy * step) as isize;
+        column_taps(
+            [row(y - 2), row(y - 1), row(y), row(y + 1), row(y + 2)],
+            &mut dst.data[oy * ow..(oy + 1) * ow],
+        );
     }
 }
 
@@ -97,7 +138,6 @@ pub fn downsample_into(src: &Gray, dst: &mut Gray) {
 pub struct Pyramid {
     /// The levels, finest first.
     pub levels: Vec<Gray>,
-    blurred: Vec<Gray>,
     tmp: Vec<u16>,
 }
 
@@ -107,10 +147,8 @@ impl Pyramid {
         let levels: Vec<Gray> = (0..count)
             .map(|l| Gray::new(width >> l, height >> l))
             .collect();
-        let blurred = levels.clone();
         Pyramid {
             levels,
-            blurred,
             tmp: Vec::with_capacity(width * height),
         }
     }
@@ -119,10 +157,8 @@ impl Pyramid {
     pub fn build(&mut self, gray: &Gray) {
         blur_into(gray, &mut self.tmp, &mut self.levels[0]);
         for l in 1..self.levels.len() {
-            blur_into(&self.levels[l - 1], &mut self.tmp, &mut self.blurred[l - 1]);
             let (done, rest) = self.levels.split_at_mut(l);
-            let _ = done;
-            downsample_into(&self.blurred[l - 1], &mut rest[0]);
+            blur_downsample_into(&done[l - 1], &mut self.tmp, &mut rest[0]);
         }
     }
 }
@@ -145,6 +181,24 @@ mod tests {
         assert_eq!(out.at(10, 5), 36);
         assert_eq!(out.at(11, 5), 24);
         assert_eq!(out.at(13, 5), 0);
+    }
+
+    #[test]
+    fn blur_and_halve_equals_blur_then_halve() {
+        let mut img = Gray::new(41, 30);
+        for (i, v) in img.data.iter_mut().enumerate() {
+            *v = ((i * 53) % 251) as u8;
+        }
+        let (mut tmp, mut blurred, mut a, mut b) = (
+            Vec::new(),
+            Gray::new(41, 30),
+            Gray::new(20, 15),
+            Gray::new(20, 15),
+        );
+        blur_into(&img, &mut tmp, &mut blurred);
+        downsample_into(&blurred, &mut a);
+        blur_downsample_into(&img, &mut tmp, &mut b);
+        assert_eq!(a, b);
     }
 
     #[test]
