@@ -215,6 +215,9 @@ pub struct OdometryArgs {
     /// Ignore the folder's gyroscope.txt (no gyro rotation prior).
     #[arg(long)]
     no_gyro: bool,
+    /// Print each frame's tracking health to stderr.
+    #[arg(long)]
+    trace: bool,
 }
 
 /// `evaluate` arguments.
@@ -577,7 +580,8 @@ fn odometry(a: OdometryArgs) -> Result<()> {
     let k = sequence_intrinsics(a.intrinsics.as_deref(), &seq)?;
     let depth_scale = seq.camera.map(|c| c.depth_scale).unwrap_or(5000.0);
     let use_gyro = !a.no_gyro && !seq.gyroscope.is_empty();
-    let mut vo = VisualOdometry::new(OdometryConfig::default(), k);
+    let cfg = OdometryConfig::default();
+    let mut vo = VisualOdometry::new(cfg, k);
     let bar = progress_bar(seq.frames.len() as u64, "odometry");
     let mut traj = String::from(
         "# timestamp tx ty tz qx qy qz qw (world_from_camera; world = first camera frame)\n",
@@ -607,6 +611,17 @@ fn odometry(a: OdometryArgs) -> Result<()> {
             t.refine_ms,
         ]) {
             s.push(v);
+        }
+        if a.trace {
+            eprintln!(
+                "{:.3} {:?} f {} m {} i {} e {:.2}",
+                pair.rgb_t_s,
+                out.health.state,
+                out.health.features,
+                out.health.matches,
+                out.health.inliers,
+                out.health.reprojection_px
+            );
         }
         match out.health.state {
             TrackingState::Lost => lost += 1,

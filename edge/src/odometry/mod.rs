@@ -24,6 +24,7 @@ pub mod clique;
 pub mod features;
 pub mod initial_rotation;
 pub mod refine;
+pub mod subpixel;
 
 use std::time::Instant;
 
@@ -59,6 +60,8 @@ pub struct OdometryConfig {
     pub keyframe_inliers: usize,
     /// Most matches passed to the clique search (strongest first).
     pub max_matches: usize,
+    /// Refine matched positions to sub-pixel accuracy (FOVIS does).
+    pub subpixel: bool,
 }
 
 impl Default for OdometryConfig {
@@ -73,6 +76,7 @@ impl Default for OdometryConfig {
             ok_inliers: 30,
             keyframe_inliers: 150,
             max_matches: 600,
+            subpixel: true,
         }
     }
 }
@@ -166,6 +170,11 @@ pub struct VisualOdometry {
     clique_finder: CliqueFinder,
 }
 
+/// Largest plausible head motion between two frames at 30 Hz: 0.3 m (9 m/s)
+/// and 0.6 rad (over 1000 deg/s); beyond, the fit is wrong.
+const MAX_STEP_M: f64 = 0.3;
+const MAX_STEP_RAD: f64 = 0.6;
+
 /// Side of the matching grid's cells, level-0 pixels.
 const GRID_CELL_PX: usize = 16;
 
@@ -249,6 +258,8 @@ impl VisualOdometry {
         let features = self.current.features.len();
 
         if !self.has_reference {
+            self.template
+                .set_reference(&self.current.pyramid.levels[PYRAMID_LEVELS - 1]);
             self.make_current_the_reference();
             times.total_ms = ms(t0, Instant::now());
             let state = if features >= self.config.min_inliers {
@@ -278,14 +289,18 @@ impl VisualOdometry {
         if let Some(r) = gyro_cur_from_prev {
             velocity.rotation = UnitQuaternion::from_rotation_matrix(&r);
         }
-        let mut predicted = velocity * self.prev_from_ref;
+        // The small-image rotation is estimated against the previous frame
+        // (as FOVIS does): against an older key frame, translation parallax
+        // would be read as rotation.
         let top = &self.current.pyramid.levels[PYRAMID_LEVELS - 1];
-        if let Some((r, _)) =
-            self.template
-                .estimate(top, predicted.rotation.to_rotation_matrix(), 8)
+        if let Some((r, _)) = self
+            .template
+            .estimate(top, velocity.rotation.to_rotation_matrix(), 8)
         {
-            predicted.rotation = UnitQuaternion::from_rotation_matrix(&r);
+            velocity.rotation = UnitQuaternion::from_rotation_matrix(&r);
         }
+        self.template.set_reference(top);
+        let predicted = velocity * self.prev_from_ref;
         let t3 = Instant::now();
         times.rotation_ms = ms(t2, t3);
 
@@ -317,6 +332,9 @@ impl VisualOdometry {
             self.config.clique_threshold_m,
             &mut self.clique,
         );
+        if self.config.subpixel {
+            self.refine_clique_positions();
+        }
         let t5 = Instant::now();
         times.clique_ms = ms(t4, t5);
 
@@ -373,8 +391,6 @@ impl VisualOdometry {
 
     fn make_current_the_reference(&mut self) {
         std::mem::swap(&mut self.reference, &mut self.current);
-        self.template
-            .set_reference(&self.reference.pyramid.levels[PYRAMID_LEVELS - 1]);
         self.world_from_reference = self.world_from_camera;
         self.prev_from_ref = Isometry3::identity();
     }
@@ -473,6 +489,37 @@ impl VisualOdometry {
         }
     }
 
+    /// Sub-pixel positions of the clique's current features: aligns each
+    /// reference patch in the current image at the feature's level and
+    /// updates the undistorted pixel used by the refinement.
+    fn refine_clique_positions(&mut self) {
+        let k = self.intrinsics;
+        for &c in &self.clique {
+            let (i, j, _) = self.matches[c];
+            let (a, b) = (
+                &self.reference.features[i as usize],
+                &self.current.features[j as usize],
+            );
+            let level = a.level as usize;
+            let s = (1usize << level) as f32;
+            let (ax, ay) = ((a.x / s).round() as usize, (a.y / s).round() as usize);
+            if let Some((x, y)) = subpixel::refine_match(
+                &self.reference.pyramid.levels[level],
+                ax,
+                ay,
+                &self.current.pyramid.levels[level],
+                b.x / s,
+                b.y / s,
+            ) {
+                let (xn, yn) = k.undistort_pixel((x * s) as f64, (y * s) as f64);
+                self.corr[c].cur_px = Vector2::new(k.fx * xn + k.cx, k.fy * yn + k.cy);
+                // Keep the measured depth, on the refined ray.
+                let z = self.corr[c].cur_point.z;
+                self.corr[c].cur_point = Vector3::new(xn * z, yn * z, z);
+            }
+        }
+    }
+
     /// Horn on the clique, refinement, outlier removal, refinement again.
     /// Returns `cur_from_ref` and the inliers' mean reprojection error.
     fn estimate_motion(&mut self) -> Option<(Isometry3<f64>, f64)> {
@@ -508,7 +555,11 @@ impl VisualOdometry {
         }
         let mean = sum / self.inliers.len() as f64;
         // A motion no person's head makes in one frame is an outlier fit.
-        if m.translation.vector.norm() > 0.5 || m.rotation.angle() > 0.8 || !mean.is_finite() {
+        let step = m * self.prev_from_ref.inverse();
+        if step.translation.vector.norm() > MAX_STEP_M
+            || step.rotation.angle() > MAX_STEP_RAD
+            || !mean.is_finite()
+        {
             return None;
         }
         Some((m, mean))

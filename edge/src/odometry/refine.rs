@@ -78,7 +78,15 @@ pub fn reprojection_errors(m: &Isometry3<f64>, c: &Correspondence, cam: &Pinhole
     (fwd, bwd)
 }
 
-/// Gauss-Newton refinement of `m` over the correspondences `inliers`.
+/// Huber weight of a residual of `r` pixels (1 px knee): inliers with a bad
+/// match pull less.
+#[inline]
+fn huber(r: f64) -> f64 {
+    const KNEE_PX: f64 = 1.0;
+    if r <= KNEE_PX { 1.0 } else { KNEE_PX / r }
+}
+
+/// Gauss-Newton (iteratively reweighted, Huber) refinement of `m` over the correspondences `inliers`.
 /// Returns false if the system was degenerate.
 pub fn refine(
     m: &mut Isometry3<f64>,
@@ -103,8 +111,9 @@ pub fn refine(
                     .copy_from(&Matrix3::identity());
                 jx.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(&x)));
                 let j = jp * jx;
-                h += j.transpose() * j;
-                g += j.transpose() * e;
+                let w = huber(e.norm());
+                h += j.transpose() * j * w;
+                g += j.transpose() * e * w;
             }
             let y = m
                 .inverse_transform_point(&nalgebra::Point3::from(c.cur_point))
@@ -117,8 +126,9 @@ pub fn refine(
                 jy.fixed_view_mut::<3, 3>(0, 3)
                     .copy_from(&(r_inv * skew(&c.cur_point)));
                 let j = jp * jy;
-                h += j.transpose() * j;
-                g += j.transpose() * e;
+                let w = huber(e.norm());
+                h += j.transpose() * j * w;
+                g += j.transpose() * e * w;
             }
         }
         let Some(chol) = h.cholesky() else {
