@@ -283,3 +283,47 @@ fn bad_input_gets_one_clear_error_line_and_a_failing_exit() {
         "nothing written on error"
     );
 }
+
+#[test]
+fn odometry_allocates_nothing_per_frame_after_warm_up() {
+    use wayfinder_edge::odometry::{OdometryConfig, TrackingState, VisualOdometry};
+    let building = samples::load("office").expect("sample").expect("valid");
+    let level = LevelScene::new(&building.levels[0]);
+    let k = Intrinsics::simulated_fr1();
+    // A slow walk: poses 2 cm apart along the bench path.
+    let poses = bench_poses(&building, &level, 1800).expect("poses");
+    let mut renderer = Renderer::new(&level, k);
+    let frames: Vec<RgbdFrame> = poses[..60]
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let mut f = RgbdFrame::new(&k);
+            renderer.render_into(
+                p,
+                &RenderSettings {
+                    seed: 3,
+                    frame: i as u64,
+                    noisy: true,
+                },
+                &mut f,
+            );
+            f
+        })
+        .collect();
+    let mut vo = VisualOdometry::new(OdometryConfig::default(), k);
+    for f in &frames[..20] {
+        vo.step(&f.rgb, &f.depth, 5000.0, None);
+    }
+    let before = allocations();
+    let mut lost = 0;
+    for f in &frames[20..] {
+        lost +=
+            (vo.step(&f.rgb, &f.depth, 5000.0, None).health.state == TrackingState::Lost) as usize;
+    }
+    assert_eq!(
+        allocations() - before,
+        0,
+        "allocations over 40 odometry frames"
+    );
+    assert_eq!(lost, 0, "tracking held on the slow walk");
+}

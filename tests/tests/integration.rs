@@ -223,6 +223,77 @@ fn recorded_walk_is_a_valid_tum_sequence_that_evo_loads() {
     }
 
     check_with_evo(&out.join("groundtruth.txt"), gt.len(), s.distance_m);
+
+    // The odometry tracks the whole walk (gyro prior on) with little drift.
+    let run = run_odometry(out, None);
+    assert_eq!(run.lost, 0, "no lost frames on a 1 m/s walk with head sway");
+    let est: Vec<_> = run.poses.iter().map(|(t, p)| (*t, *p)).collect();
+    let (g0, e0) = (gt[0].1, est[0].1);
+    let end_gt = (g0.inverse() * gt.last().expect("poses").1)
+        .translation
+        .vector;
+    let end_est = (e0.inverse() * est.last().expect("poses").1)
+        .translation
+        .vector;
+    let drift = (end_gt - end_est).norm() / s.distance_m;
+    assert!(
+        drift <= 0.015,
+        "end drift {:.2} % of {:.1} m",
+        100.0 * drift,
+        s.distance_m
+    );
+}
+
+struct OdometryRun {
+    poses: Vec<(f64, nalgebra::Isometry3<f64>)>,
+    lost: usize,
+}
+
+/// Runs the odometry over a TUM folder as the `odometry` command does.
+fn run_odometry(dir: &Path, intrinsics: Option<wayfinder_edge::camera::Intrinsics>) -> OdometryRun {
+    use wayfinder_edge::odometry::{OdometryConfig, TrackingState, VisualOdometry, integrate_gyro};
+    let seq = tum::Sequence::open(dir).expect("sequence");
+    let k = intrinsics
+        .or(seq.camera.map(|c| c.intrinsics()))
+        .unwrap_or(wayfinder_edge::camera::Intrinsics::FR1);
+    let mut vo = VisualOdometry::new(OdometryConfig::default(), k);
+    let (mut poses, mut lost, mut prev) = (Vec::new(), 0, None);
+    for pair in &seq.frames {
+        let (rgb, depth) = wayfinder_edge::cli::load_rgbd(&seq, pair, &k).expect("frame decodes");
+        let gyro = prev.and_then(|t0| integrate_gyro(&seq.gyroscope, t0, pair.rgb_t_s));
+        let out = vo.step(rgb.as_raw(), &depth, 5000.0, gyro);
+        prev = Some(pair.rgb_t_s);
+        lost += (out.health.state == TrackingState::Lost) as usize;
+        poses.push((pair.rgb_t_s, out.world_from_camera));
+    }
+    OdometryRun { poses, lost }
+}
+
+#[test]
+fn odometry_on_the_tum_excerpt_matches_libfovis() {
+    // Upstream libfovis on these 100 frames, scored by our evaluator:
+    // ATE 23.3 mm, RPE 0.0304 m/s and 1.943 deg/s, no lost frames.
+    // Ours (deterministic): ATE 23.1 mm, RPE 0.0334 m/s, 1.967 deg/s. The
+    // ATE assertion is libfovis's figure; the RPE ones are ours with 2 %
+    // headroom, tighter than the no-motion baseline (0.063 m/s, 35 deg/s)
+    // by far, and to be tightened as the odometry improves (issue 3 notes).
+    let dir = tum_rpy();
+    let run = run_odometry(&dir, None);
+    assert_eq!(run.lost, 0, "no lost frames");
+    let gt = tum::read_trajectory(&dir.join("groundtruth.txt")).expect("gt");
+    let ate = wayfinder_edge::evaluation::absolute_trajectory_error(&gt, &run.poses).expect("ate");
+    let rpe = wayfinder_edge::evaluation::relative_pose_error(&gt, &run.poses, 1.0).expect("rpe");
+    assert!(ate.rmse_m <= 0.0233, "ATE {:.4} m", ate.rmse_m);
+    assert!(
+        rpe.translation_rmse_m <= 0.034,
+        "RPE {:.4} m/s",
+        rpe.translation_rmse_m
+    );
+    assert!(
+        rpe.rotation_rmse_deg <= 2.0,
+        "RPE {:.3} deg/s",
+        rpe.rotation_rmse_deg
+    );
 }
 
 fn check_with_evo(groundtruth: &Path, poses: usize, walked_m: f64) {

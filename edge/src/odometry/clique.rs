@@ -18,6 +18,17 @@ pub struct CliqueFinder {
 }
 
 impl CliqueFinder {
+    /// A finder with room for `max_matches` matches (no allocation up to it).
+    pub fn with_capacity(max_matches: usize) -> CliqueFinder {
+        let words = max_matches.div_ceil(64);
+        CliqueFinder {
+            words,
+            adjacency: Vec::with_capacity(max_matches * words),
+            degree: Vec::with_capacity(max_matches),
+            candidates: Vec::with_capacity(words),
+        }
+    }
+
     /// Finds a maximal clique of matches `(a[i], b[i])` whose pairwise
     /// distances agree within `threshold_m`; writes member indices to `out`.
     pub fn find(

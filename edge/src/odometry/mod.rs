@@ -218,7 +218,7 @@ impl VisualOdometry {
             points_cur: Vec::with_capacity(4096),
             clique: Vec::with_capacity(4096),
             inliers: Vec::with_capacity(4096),
-            clique_finder: CliqueFinder::default(),
+            clique_finder: CliqueFinder::with_capacity(config.max_matches),
         }
     }
 
