@@ -218,6 +218,12 @@ pub struct OdometryArgs {
     /// Print each frame's tracking health to stderr.
     #[arg(long)]
     trace: bool,
+    /// Initialise in this building's frame (Section 3.1: floor plane, gravity, magnetometer); needs --from.
+    #[arg(long, requires = "from")]
+    building: Option<String>,
+    /// The POI the user starts at (with --building).
+    #[arg(long, requires = "building")]
+    from: Option<String>,
 }
 
 /// `evaluate` arguments.
@@ -582,6 +588,25 @@ fn odometry(a: OdometryArgs) -> Result<()> {
     let use_gyro = !a.no_gyro && !seq.gyroscope.is_empty();
     let cfg = OdometryConfig::default();
     let mut vo = VisualOdometry::new(cfg, k);
+    let mut init_report = serde_json::Value::Null;
+    if let (Some(b), Some(from)) = (&a.building, &a.from) {
+        let building = load_building(b)?;
+        let poi = building
+            .find_poi(from)
+            .with_context(|| format!("--from {from:?}: no such POI in {}", building.name))?;
+        let (init, frame) = initialise_sequence(
+            &seq,
+            &k,
+            depth_scale,
+            building.north_deg,
+            Vector2::from(poi.at),
+        )?;
+        vo.reset(init.world_from_camera);
+        init_report = serde_json::json!({
+            "frame": frame, "height_m": init.height_m, "floor_inliers": init.floor_inliers,
+            "floor_gravity_angle_deg": init.floor_gravity_angle_rad.to_degrees(), "start_poi": poi.name,
+        });
+    }
     let bar = progress_bar(seq.frames.len() as u64, "odometry");
     let mut traj = String::from(
         "# timestamp tx ty tz qx qy qz qw (world_from_camera; world = first camera frame)\n",
@@ -657,6 +682,7 @@ fn odometry(a: OdometryArgs) -> Result<()> {
         "ms_per_frame": { "median": median, "p99": p99, "mean": totals.iter().sum::<f64>() / totals.len().max(1) as f64 },
         "stage_ms_median": stage_medians,
         "gyro_prior": use_gyro,
+        "initialisation": init_report,
         "intrinsics": k,
         "timing": "odometry only, from decoded images to pose; PNG decoding is not counted",
     });
@@ -670,6 +696,49 @@ fn odometry(a: OdometryArgs) -> Result<()> {
         a.out.display()
     );
     Ok(())
+}
+
+/// Initialises on the first frame whose floor, gravity and north agree
+/// (up to one second of frames), with the IMU averaged over the first 0.8 s
+/// (the user stands still while the system starts).
+fn initialise_sequence(
+    seq: &tum::Sequence,
+    k: &Intrinsics,
+    depth_scale: f64,
+    north_deg: f64,
+    start: Vector2<f64>,
+) -> Result<(crate::initialisation::Initialisation, usize)> {
+    use crate::initialisation::{InitConfig, InitInput, initialise, mean};
+    let t0 = seq.frames[0].rgb_t_s;
+    let window = |v: &[tum::StampedVector]| {
+        mean(
+            &v.iter()
+                .filter(|s| s.0 - t0 < 0.8)
+                .map(|s| s.1)
+                .collect::<Vec<_>>(),
+        )
+    };
+    let (accel, mag) = (window(&seq.accelerometer), window(&seq.magnetometer));
+    let mut last = None;
+    for (i, pair) in seq.frames.iter().take(30).enumerate() {
+        let (_, depth) = load_rgbd(seq, pair, k)?;
+        let input = InitInput {
+            depth: &depth,
+            depth_scale,
+            accel_mps2: accel,
+            mag_ut: mag,
+            north_deg,
+            start,
+        };
+        match initialise(&InitConfig::default(), k, &input) {
+            Ok(init) => return Ok((init, i)),
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(anyhow::anyhow!(
+        "initialisation failed on the first 30 frames: {}",
+        last.expect("tried")
+    ))
 }
 
 fn evaluate(a: EvaluateArgs) -> Result<()> {
@@ -872,10 +941,9 @@ fn demo(a: DemoArgs) -> Result<()> {
             Vector2::from(q.at),
             BODY_RADIUS_M,
         )?;
-        let dir = path.points[1] - path.points[0];
         let pose = world_from_camera(
             Vector3::new(p.at[0], p.at[1], mount.height_m),
-            dir.y.atan2(dir.x),
+            recording::initial_heading(&path.points),
             mount.pitch_down_rad,
             0.0,
         );

@@ -5,6 +5,7 @@
 //! - [`camera`]: pinhole intrinsics and the glasses mount (camera frame x
 //!   right, y down, z forward).
 //! - [`vision`]: grey pyramids, FAST corners, patch descriptors.
+//! - [`initialisation`]: first pose from the floor plane, gravity and north.
 //! - [`odometry`]: FOVIS-style visual odometry with tracking health.
 //! - [`sim`]: the building simulator that stands in for the camera, the IMU
 //!   and the blind user: scene geometry, RGB-D rendering with Kinect noise,
@@ -19,6 +20,7 @@ pub mod absolute_orientation;
 pub mod camera;
 pub mod cli;
 pub mod evaluation;
+pub mod initialisation;
 pub mod odometry;
 pub mod sim;
 pub mod tum;

@@ -25,7 +25,7 @@ use anyhow::{Context, Result, bail};
 use nalgebra::{Isometry3, Vector2};
 use serde::Serialize;
 
-use super::ground_truth::{BODY_BAND_M, BODY_RADIUS_M, FreePath, FreeSpace, PATH_CELL_M};
+use super::ground_truth::{BODY_RADIUS_M, FreePath, shortest_free_path};
 use super::imu::{ImuParams, ImuSample, ImuSimulator};
 use super::render::{RenderSettings, Renderer, RgbdFrame};
 use super::scene::LevelScene;
@@ -113,14 +113,30 @@ pub fn scripted_path(level: &LevelScene, from: Vector2<f64>, to: Vector2<f64>) -
         BODY_RADIUS_M + 0.04,
         BODY_RADIUS_M + 0.01,
     ] {
-        match FreeSpace::new(level, radius, BODY_BAND_M, PATH_CELL_M)
-            .shortest_path(from, to, radius)
-        {
+        match shortest_free_path(level, from, to, radius) {
             Ok(p) => return Ok(p),
             Err(e) => last_err = Some(e),
         }
     }
     Err(last_err.expect("tried at least once").into())
+}
+
+/// The heading of a path at its start: toward the point half a metre along
+/// it (the first segment alone may be a grid-snapping stub).
+pub fn initial_heading(points: &[Vector2<f64>]) -> f64 {
+    let start = points[0];
+    let mut target = *points.last().expect("non-empty");
+    let mut left = 0.5;
+    for w in points.windows(2) {
+        let len = (w[1] - w[0]).norm();
+        if len >= left {
+            target = w[0] + (w[1] - w[0]) * (left / len);
+            break;
+        }
+        left -= len;
+    }
+    let d = target - start;
+    d.y.atan2(d.x)
 }
 
 /// A frame on its way to the PNG writers.
@@ -223,7 +239,12 @@ pub fn record_walk(
     let frame_every = (TICK_HZ / CAMERA_HZ) as u64;
     let imu_every = (TICK_HZ as f64 / opts.imu.rate_hz).round() as u64;
     let stand_ticks = (STAND_S * TICK_HZ as f64) as u64;
-    let max_ticks = (opts.max_duration_s * TICK_HZ as f64) as u64;
+    // A scripted walk takes about path / speed; three times that (plus the
+    // standing start) means the walker is stuck.
+    let limit_s = opts
+        .max_duration_s
+        .min(3.0 * path.length_m / opts.walker.walk_speed_mps + STAND_S + 30.0);
+    let max_ticks = (limit_s * TICK_HZ as f64) as u64;
     let mut frames = 0usize;
     let mut imu_samples = 0usize;
     let mut render_ms = Vec::with_capacity(expected_frames);

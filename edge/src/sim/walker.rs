@@ -313,7 +313,7 @@ impl PathFollower {
         PathFollower {
             points,
             segment: 0,
-            lookahead_m: 0.4,
+            lookahead_m: 0.2,
             finished: false,
         }
     }
