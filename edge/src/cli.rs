@@ -184,6 +184,9 @@ pub struct RecordArgs {
     /// Walking speed, m/s.
     #[arg(long, default_value_t = 1.0)]
     speed: f64,
+    /// Glance aside while walking: 60-degree head turns over 1 s every 4 s (peak 188 deg/s).
+    #[arg(long)]
+    head_turns: bool,
 }
 
 /// `bench` arguments.
@@ -489,6 +492,7 @@ fn record(a: RecordArgs) -> Result<()> {
         walker: WalkerParams {
             walk_speed_mps: a.speed,
             mount: a.sensor.mount()?,
+            glances: a.head_turns.then(crate::sim::walker::Glances::fast),
             ..WalkerParams::default()
         },
         intrinsics: a.sensor.intrinsics()?,

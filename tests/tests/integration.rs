@@ -134,8 +134,14 @@ fn recorded_walk_is_a_valid_tum_sequence_that_evo_loads() {
     let path = recording::scripted_path(&level, from, to).expect("path");
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path();
+    // Glancing aside at up to 188 deg/s: the odometry must hold through it.
+    let walker = wayfinder_edge::sim::walker::WalkerParams {
+        glances: Some(wayfinder_edge::sim::walker::Glances::fast()),
+        ..Default::default()
+    };
     let opts = RecordOptions {
         seed: 7,
+        walker,
         ..RecordOptions::default()
     };
     let s = recording::record_walk(
@@ -224,9 +230,20 @@ fn recorded_walk_is_a_valid_tum_sequence_that_evo_loads() {
 
     check_with_evo(&out.join("groundtruth.txt"), gt.len(), s.distance_m);
 
+    // The ground truth really has fast head turns.
+    let peak_rate = gt
+        .windows(2)
+        .map(|w| w[0].1.rotation.angle_to(&w[1].1.rotation) / (w[1].0 - w[0].0))
+        .fold(0.0f64, f64::max)
+        .to_degrees();
+    assert!(peak_rate >= 150.0, "peak head rate {peak_rate} deg/s");
+
     // The odometry tracks the whole walk (gyro prior on) with little drift.
     let run = run_odometry(out, None);
-    assert_eq!(run.lost, 0, "no lost frames on a 1 m/s walk with head sway");
+    assert_eq!(
+        run.lost, 0,
+        "no lost frames at 1 m/s with head sway and fast glances"
+    );
     let est: Vec<_> = run.poses.iter().map(|(t, p)| (*t, *p)).collect();
     let (g0, e0) = (gt[0].1, est[0].1);
     let end_gt = (g0.inverse() * gt.last().expect("poses").1)

@@ -14,9 +14,9 @@
 //!
 //! Frames: camera x right, y down, z forward; the output is
 //! `world_from_camera`, starting at the pose given to [`VisualOdometry::reset`].
-//! Tracking health ([`Health`]) is part of every output: a lost frame keeps
-//! the last pose and says [`TrackingState::Lost`]; it is never hidden
-//! behind an identity motion.
+//! Tracking health ([`Health`]) is part of every output: a lost frame says
+//! [`TrackingState::Lost`], and its pose is the last one carried on by the
+//! gyroscope (when there is one), never a silent identity motion.
 //!
 //! After warm-up, [`VisualOdometry::step`] does not allocate.
 
@@ -175,6 +175,10 @@ pub struct VisualOdometry {
 const MAX_STEP_M: f64 = 0.3;
 const MAX_STEP_RAD: f64 = 0.6;
 
+/// Fraction of the last velocity's translation kept per lost frame when
+/// dead-reckoning on the gyroscope.
+const LOST_VELOCITY_DECAY: f64 = 0.7;
+
 /// Side of the matching grid's cells, level-0 pixels.
 const GRID_CELL_PX: usize = 16;
 
@@ -292,12 +296,17 @@ impl VisualOdometry {
         // The small-image rotation is estimated against the previous frame
         // (as FOVIS does): against an older key frame, translation parallax
         // would be read as rotation.
+        // With a gyroscope the rotation is known to a fraction of a degree
+        // per frame; the image estimate is only used without one (at fast
+        // head turns it can settle in a wrong minimum, measured).
         let top = &self.current.pyramid.levels[PYRAMID_LEVELS - 1];
-        if let Some((r, _)) = self
-            .template
-            .estimate(top, velocity.rotation.to_rotation_matrix(), 8)
-        {
-            velocity.rotation = UnitQuaternion::from_rotation_matrix(&r);
+        if gyro_cur_from_prev.is_none() {
+            if let Some((r, _)) =
+                self.template
+                    .estimate(top, velocity.rotation.to_rotation_matrix(), 8)
+            {
+                velocity.rotation = UnitQuaternion::from_rotation_matrix(&r);
+            }
         }
         self.template.set_reference(top);
         let predicted = velocity * self.prev_from_ref;
@@ -368,8 +377,17 @@ impl VisualOdometry {
                 }
             }
             None => {
-                // Lost: keep the last pose, say so, and track on from here.
-                self.velocity = Isometry3::identity();
+                // Lost: say so, and track on from here. With a gyroscope the
+                // pose is carried on by dead reckoning (gyro rotation, the
+                // last velocity's translation, fading); without one it stays.
+                match gyro_cur_from_prev {
+                    Some(_) => {
+                        velocity.translation.vector *= LOST_VELOCITY_DECAY;
+                        self.velocity = velocity;
+                        self.world_from_camera = self.world_from_camera * velocity.inverse();
+                    }
+                    None => self.velocity = Isometry3::identity(),
+                }
                 self.make_current_the_reference();
                 Health {
                     state: TrackingState::Lost,

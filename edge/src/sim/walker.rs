@@ -64,6 +64,54 @@ pub struct WalkerParams {
     pub head_rate_rps: f64,
     /// The camera on the glasses.
     pub mount: Mount,
+    /// Quick glances aside while walking (robustness tests of the odometry
+    /// under fast head turns); `None` for a steady gaze.
+    pub glances: Option<Glances>,
+}
+
+/// A person glancing aside: every `interval_s` of walking, the head turns
+/// `amplitude_rad` to one side and back over `duration_s` (a raised-cosine
+/// profile, peak rate `pi amplitude / duration`), alternating sides.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Glances {
+    /// Time between glance starts, s.
+    pub interval_s: f64,
+    /// How far the head turns, rad.
+    pub amplitude_rad: f64,
+    /// How long a glance takes, out and back, s.
+    pub duration_s: f64,
+}
+
+impl Glances {
+    /// 60-degree glances over 1 s every 4 s: a peak head rate of 188 deg/s.
+    pub fn fast() -> Glances {
+        Glances {
+            interval_s: 4.0,
+            amplitude_rad: 60f64.to_radians(),
+            duration_s: 1.0,
+        }
+    }
+
+    /// Peak head rate of a glance, rad/s.
+    pub fn peak_rate_rps(&self) -> f64 {
+        std::f64::consts::PI * self.amplitude_rad / self.duration_s
+    }
+
+    /// Head yaw offset `t_s` seconds into the walk.
+    pub fn offset_rad(&self, t_s: f64) -> f64 {
+        if t_s < 0.0 {
+            return 0.0;
+        }
+        let k = (t_s / self.interval_s).floor();
+        let local = t_s - k * self.interval_s;
+        if local >= self.duration_s {
+            return 0.0;
+        }
+        let side = if (k as i64) % 2 == 0 { 1.0 } else { -1.0 };
+        side * self.amplitude_rad
+            * 0.5
+            * (1.0 - (std::f64::consts::TAU * local / self.duration_s).cos())
+    }
 }
 
 impl Default for WalkerParams {
@@ -86,6 +134,7 @@ impl Default for WalkerParams {
             scan_period_s: 2.0,
             head_rate_rps: 250f64.to_radians(),
             mount: Mount::default(),
+            glances: None,
         }
     }
 }
@@ -124,6 +173,8 @@ pub struct Walker {
     in_contact: bool,
     cues: VecDeque<(f64, Cue)>,
     acting_on: Option<Cue>,
+    /// Time spent walking (speed above zero), s: the glance clock.
+    walking_s: f64,
 }
 
 impl Walker {
@@ -145,6 +196,7 @@ impl Walker {
             in_contact: false,
             cues: VecDeque::with_capacity(64),
             acting_on: None,
+            walking_s: 0.0,
         }
     }
 
@@ -276,6 +328,9 @@ impl Walker {
         };
         let max_turn = p.head_rate_rps * dt_s;
         self.head_yaw_rad += (target - self.head_yaw_rad).clamp(-max_turn, max_turn);
+        if self.speed_mps > 0.05 || self.walking_s > 0.0 {
+            self.walking_s += dt_s;
+        }
         self.t_s += dt_s;
     }
 
@@ -284,7 +339,13 @@ impl Walker {
         let p = &self.params;
         let gait = (self.speed_mps / p.walk_speed_mps).clamp(0.0, 1.0);
         let z = p.mount.height_m + p.bob_m * gait * self.bob_phase.sin();
-        let yaw = self.heading_rad + self.head_yaw_rad + p.sway_rad * gait * self.sway_phase.sin();
+        let glance = p
+            .glances
+            .map_or(0.0, |g| g.offset_rad(self.walking_s - 1.0));
+        let yaw = self.heading_rad
+            + self.head_yaw_rad
+            + glance
+            + p.sway_rad * gait * self.sway_phase.sin();
         world_from_camera(
             Vector3::new(self.position.x, self.position.y, z),
             yaw,
@@ -500,6 +561,24 @@ mod tests {
             "{}",
             max_head.to_degrees()
         );
+    }
+
+    #[test]
+    fn glances_turn_the_head_fast_and_come_back() {
+        let g = Glances::fast();
+        assert!(g.peak_rate_rps().to_degrees() >= 150.0);
+        assert!(
+            (g.offset_rad(0.5) - g.amplitude_rad).abs() < 1e-9,
+            "peak mid-glance"
+        );
+        assert!(
+            g.offset_rad(1.5).abs() < 1e-12 && (g.offset_rad(4.5) + g.amplitude_rad).abs() < 1e-9
+        );
+        // Numerical peak rate matches pi A / T.
+        let rate = (0..1000)
+            .map(|i| (g.offset_rad(i as f64 * 1e-3 + 1e-3) - g.offset_rad(i as f64 * 1e-3)) / 1e-3)
+            .fold(0.0f64, |m, r| m.max(r.abs()));
+        assert!((rate - g.peak_rate_rps()).abs() < 0.01, "{rate}");
     }
 
     #[test]

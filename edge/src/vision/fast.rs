@@ -72,10 +72,12 @@ pub fn detect_into(
     // pixel, built one circle position at a time so the loops vectorise.
     let mut hi = [0u8; MAX_ROW];
     let mut lo = [0u8; MAX_ROW];
-    let mut bright = [0u16; MAX_ROW];
-    let mut dark = [0u16; MAX_ROW];
+    // Bright/dark bits of circle positions 0-7 and 8-15 as bytes: 16 lanes
+    // per SSE2 operation instead of 8.
+    let mut masks = [[0u8; MAX_ROW]; 4];
+    let mut candidate = [0u8; MAX_ROW];
     assert!(n <= MAX_ROW, "image rows wider than {MAX_ROW} pixels");
-    let (hi, lo, bright, dark) = (&mut hi[..n], &mut lo[..n], &mut bright[..n], &mut dark[..n]);
+    let (hi, lo, candidate) = (&mut hi[..n], &mut lo[..n], &mut candidate[..n]);
     let d = &img.data;
     for y in border..h - border {
         let centre = &d[y * w + border..y * w + border + n];
@@ -83,28 +85,51 @@ pub fn detect_into(
             *h_ = c.saturating_add(threshold);
             *l_ = c.saturating_sub(threshold);
         }
-        bright.fill(0);
-        dark.fill(0);
+        for m in masks.iter_mut() {
+            m[..n].fill(0);
+        }
+        let [b_lo, b_hi, d_lo, d_hi] = &mut masks;
         for (i, &(dx, dy)) in CIRCLE.iter().enumerate() {
             let start = ((y as isize + dy) as usize) * w + (border as isize + dx) as usize;
             let src = &d[start..start + n];
-            for ((((b, k), &v), &h_), &l_) in bright
+            let (bm, dm) = if i < 8 {
+                (&mut b_lo[..n], &mut d_lo[..n])
+            } else {
+                (&mut b_hi[..n], &mut d_hi[..n])
+            };
+            let bit = (i % 8) as u32;
+            for ((((b, k), &v), &h_), &l_) in bm
                 .iter_mut()
-                .zip(dark.iter_mut())
+                .zip(dm.iter_mut())
                 .zip(src)
                 .zip(hi.iter())
                 .zip(lo.iter())
             {
-                *b |= ((v > h_) as u16) << i;
-                *k |= ((v < l_) as u16) << i;
+                *b |= ((v > h_) as u8) << bit;
+                *k |= ((v < l_) as u8) << bit;
             }
+        }
+        // Necessary for a 9-arc: one of positions {0, 8} and one of {4, 12}
+        // (bit 0 and 4 of either byte). Vectorised pre-filter.
+        for ((((c, &bl), &bh), &dl), &dh) in candidate
+            .iter_mut()
+            .zip(&b_lo[..n])
+            .zip(&b_hi[..n])
+            .zip(&d_lo[..n])
+            .zip(&d_hi[..n])
+        {
+            let b = bl | bh;
+            let k = dl | dh;
+            *c = (((b & 0x01) != 0) & ((b & 0x10) != 0)) as u8
+                | (((k & 0x01) != 0) & ((k & 0x10) != 0)) as u8;
         }
         let score_row = &mut scores[y * w + border..y * w + border + n];
         for x in 0..n {
-            let (bm, dm) = (bright[x], dark[x]);
-            if bm | dm == 0 {
+            if candidate[x] == 0 {
                 continue;
             }
+            let bm = b_lo[x] as u16 | (b_hi[x] as u16) << 8;
+            let dm = d_lo[x] as u16 | (d_hi[x] as u16) << 8;
             let mask = if has_run_of_nine(bm) {
                 bm
             } else if has_run_of_nine(dm) {
