@@ -93,6 +93,9 @@ pub struct FeatureDetector {
     gray: Gray,
     scores: Vec<u16>,
     corners: Vec<Corner>,
+    /// Undistorted normalised coordinates of every level-0 pixel (corners
+    /// sit on integer pixels), built once: undistortion is iterative.
+    undistorted: Vec<[f32; 2]>,
     /// Corners found per level last frame (before bucketing).
     pub last_counts: [usize; FEATURE_LEVELS],
 }
@@ -108,6 +111,12 @@ impl FeatureDetector {
             gray: Gray::new(w, h),
             scores: Vec::with_capacity(w * h),
             corners: Vec::with_capacity(w * h / 16),
+            undistorted: (0..w * h)
+                .map(|i| {
+                    let (x, y) = intrinsics.undistort_pixel((i % w) as f64, (i / w) as f64);
+                    [x as f32, y as f32]
+                })
+                .collect(),
             last_counts: [0; FEATURE_LEVELS],
         }
     }
@@ -159,7 +168,7 @@ impl FeatureDetector {
                 if z < self.config.depth_range_m.0 || z > self.config.depth_range_m.1 {
                     continue;
                 }
-                let (xn, yn) = k.undistort_pixel(x0, y0);
+                let [xn, yn] = self.undistorted[yi * w0 + xi].map(f64::from);
                 out.features.push(Feature {
                     level: level as u8,
                     x: x0 as f32,

@@ -12,6 +12,10 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use crate::vision::image::Gray;
 
+/// Smallest |gx| + |gy| of a pixel used, grey levels per pixel: weaker ones
+/// add cost and little information (about half the pixels of a 1/8 image).
+const MIN_GRADIENT: f32 = 4.0;
+
 /// Precomputed reference data for one reference image.
 #[derive(Debug, Clone)]
 pub struct RotationTemplate {
@@ -52,8 +56,8 @@ impl RotationTemplate {
             for x in 2..w - 2 {
                 let gx = (img.at(x + 1, y) as f32 - img.at(x - 1, y) as f32) * 0.5;
                 let gy = (img.at(x, y + 1) as f32 - img.at(x, y - 1) as f32) * 0.5;
-                if gx.abs() + gy.abs() < 2.0 {
-                    continue; // Flat pixels carry no information.
+                if gx.abs() + gy.abs() < MIN_GRADIENT {
+                    continue; // Flat pixels carry (almost) no information.
                 }
                 let xn = (x as f64 - self.c.0) / self.f.0;
                 let yn = (y as f64 - self.c.1) / self.f.1;

@@ -300,13 +300,12 @@ impl VisualOdometry {
         // per frame; the image estimate is only used without one (at fast
         // head turns it can settle in a wrong minimum, measured).
         let top = &self.current.pyramid.levels[PYRAMID_LEVELS - 1];
-        if gyro_cur_from_prev.is_none() {
-            if let Some((r, _)) =
+        if gyro_cur_from_prev.is_none()
+            && let Some((r, _)) =
                 self.template
                     .estimate(top, velocity.rotation.to_rotation_matrix(), 8)
-            {
-                velocity.rotation = UnitQuaternion::from_rotation_matrix(&r);
-            }
+        {
+            velocity.rotation = UnitQuaternion::from_rotation_matrix(&r);
         }
         self.template.set_reference(top);
         let predicted = velocity * self.prev_from_ref;
@@ -384,7 +383,7 @@ impl VisualOdometry {
                     Some(_) => {
                         velocity.translation.vector *= LOST_VELOCITY_DECAY;
                         self.velocity = velocity;
-                        self.world_from_camera = self.world_from_camera * velocity.inverse();
+                        self.world_from_camera *= velocity.inverse();
                     }
                     None => self.velocity = Isometry3::identity(),
                 }

@@ -61,13 +61,41 @@ pub fn refine_match(
     let (px0, py0) = (bx, by);
     let (mut px, mut py) = (bx, by);
     let mut values = [0f32; N];
+    let w = current.width;
     for _ in 0..ITERATIONS {
+        // All patch pixels share the fractional part of the position: one
+        // set of bilinear weights per iteration, then plain indexing.
+        let (x0, y0) = (px.floor(), py.floor());
+        let (fx, fy) = (px - x0, py - y0);
+        let (x0, y0) = (x0 as isize - HALF, y0 as isize - HALF);
+        if x0 < 0
+            || y0 < 0
+            || x0 + 2 * HALF + 1 >= w as isize
+            || y0 + 2 * HALF + 1 >= current.height as isize
+        {
+            return None;
+        }
+        let (w00, w10, w01, w11) = (
+            (1.0 - fx) * (1.0 - fy),
+            fx * (1.0 - fy),
+            (1.0 - fx) * fy,
+            fx * fy,
+        );
         let mut k = 0;
         let mut mean_i = 0.0f32;
-        for dy in -HALF..=HALF {
-            for dx in -HALF..=HALF {
-                values[k] = current.sample(px + dx as f32, py + dy as f32);
-                mean_i += values[k];
+        for dy in 0..(2 * HALF + 1) as usize {
+            let row = (y0 as usize + dy) * w + x0 as usize;
+            let (r0, r1) = (
+                &current.data[row..row + 2 * HALF as usize + 2],
+                &current.data[row + w..row + w + 2 * HALF as usize + 2],
+            );
+            for dx in 0..(2 * HALF + 1) as usize {
+                let v = w00 * r0[dx] as f32
+                    + w10 * r0[dx + 1] as f32
+                    + w01 * r1[dx] as f32
+                    + w11 * r1[dx + 1] as f32;
+                values[k] = v;
+                mean_i += v;
                 k += 1;
             }
         }

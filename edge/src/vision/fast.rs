@@ -85,28 +85,34 @@ pub fn detect_into(
             *h_ = c.saturating_add(threshold);
             *l_ = c.saturating_sub(threshold);
         }
-        for m in masks.iter_mut() {
-            m[..n].fill(0);
-        }
         let [b_lo, b_hi, d_lo, d_hi] = &mut masks;
-        for (i, &(dx, dy)) in CIRCLE.iter().enumerate() {
-            let start = ((y as isize + dy) as usize) * w + (border as isize + dx) as usize;
-            let src = &d[start..start + n];
-            let (bm, dm) = if i < 8 {
+        // Eight circle positions per pass (one mask byte): each mask row is
+        // written once per row instead of once per position.
+        let start = |i: usize| {
+            let (dx, dy) = CIRCLE[i];
+            ((y as isize + dy) as usize) * w + (border as isize + dx) as usize
+        };
+        for half in 0..2 {
+            let i0 = 8 * half;
+            let src: [&[u8]; 8] = std::array::from_fn(|j| {
+                let s0 = start(i0 + j);
+                &d[s0..s0 + n]
+            });
+            let (bm, dm) = if half == 0 {
                 (&mut b_lo[..n], &mut d_lo[..n])
             } else {
                 (&mut b_hi[..n], &mut d_hi[..n])
             };
-            let bit = (i % 8) as u32;
-            for ((((b, k), &v), &h_), &l_) in bm
-                .iter_mut()
-                .zip(dm.iter_mut())
-                .zip(src)
-                .zip(hi.iter())
-                .zip(lo.iter())
-            {
-                *b |= ((v > h_) as u8) << bit;
-                *k |= ((v < l_) as u8) << bit;
+            for x in 0..n {
+                let (h_, l_) = (hi[x], lo[x]);
+                let (mut b, mut k) = (0u8, 0u8);
+                for (j, row) in src.iter().enumerate() {
+                    let v = row[x];
+                    b |= ((v > h_) as u8).wrapping_neg() & (1 << j);
+                    k |= ((v < l_) as u8).wrapping_neg() & (1 << j);
+                }
+                bm[x] = b;
+                dm[x] = k;
             }
         }
         // Necessary for a 9-arc: one of positions {0, 8} and one of {4, 12}

@@ -101,7 +101,7 @@ pub fn blur_downsample_into(src: &Gray, tmp: &mut Vec<u16>, dst: &mut Gray) {
 fn blur_step_into(src: &Gray, step: usize, tmp: &mut Vec<u16>, dst: &mut Gray) {
     let (w, h) = (src.width, src.height);
     let (ow, oh) = (dst.width, dst.height);
-    debug_assert!(ow * step <= w + step - 1 && oh * step <= h + step - 1);
+    debug_assert!(ow * step < w + step && oh * step < h + step);
     tmp.resize(ow * h, 0);
     for y in 0..h {
         row_taps(

@@ -1,0 +1,102 @@
+//! Criterion benchmarks of the odometry's stages on two real frames of the
+//! shared TUM fr1/rpy excerpt (`../shared/data/tum-fr1-rpy`), one core:
+//! pyramid, FAST, features (FAST + buckets + depth + descriptors), the
+//! initial rotation, and the whole step (match, clique, Horn, refinement).
+//!
+//! Run: `cargo bench -p wayfinder-edge --bench odometry`.
+
+use std::hint::black_box;
+use std::path::Path;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use nalgebra::Rotation3;
+use wayfinder_edge::camera::Intrinsics;
+use wayfinder_edge::odometry::features::{FeatureConfig, FeatureDetector, FrameFeatures};
+use wayfinder_edge::odometry::initial_rotation::RotationTemplate;
+use wayfinder_edge::odometry::{OdometryConfig, VisualOdometry};
+use wayfinder_edge::tum::Sequence;
+use wayfinder_edge::vision::fast;
+use wayfinder_edge::vision::image::{Gray, Pyramid, gray_from_rgb_into};
+
+/// Decoded RGB and depth of a few frames.
+type Frames = Vec<(Vec<u8>, Vec<u16>)>;
+
+fn frames() -> (Intrinsics, Frames) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/tum-fr1-rpy");
+    let seq = Sequence::open(&dir).expect("the shared TUM excerpt is needed for this benchmark");
+    let k = Intrinsics::FR1;
+    let frames = seq.frames[..8]
+        .iter()
+        .map(|p| {
+            let (rgb, depth) = wayfinder_edge::cli::load_rgbd(&seq, p, &k).expect("decodes");
+            (rgb.into_raw(), depth)
+        })
+        .collect();
+    (k, frames)
+}
+
+fn stages(c: &mut Criterion) {
+    let (k, frames) = frames();
+    let (w, h) = (k.width as usize, k.height as usize);
+    let mut gray = Gray::new(w, h);
+    gray_from_rgb_into(&frames[0].0, &mut gray);
+    let mut g = c.benchmark_group("odometry");
+    g.throughput(Throughput::Elements((w * h) as u64));
+
+    let mut pyramid = Pyramid::new(w, h, 4);
+    g.bench_function("pyramid_640x480", |b| {
+        b.iter(|| pyramid.build(black_box(&gray)))
+    });
+
+    pyramid.build(&gray);
+    let (mut scores, mut corners) = (Vec::new(), Vec::new());
+    g.bench_function("fast9_level0_t10", |b| {
+        b.iter(|| {
+            corners.clear();
+            fast::detect_into(
+                black_box(&pyramid.levels[0]),
+                10,
+                5,
+                &mut scores,
+                &mut corners,
+            );
+        })
+    });
+
+    let mut detector = FeatureDetector::new(FeatureConfig::default(), k);
+    let mut ff = FrameFeatures::new(w, h);
+    detector.pyramid_into(&frames[0].0, &mut ff);
+    for _ in 0..20 {
+        detector.features_into(&frames[0].1, 5000.0, &mut ff); // adapt thresholds
+    }
+    g.bench_function("features_all_levels", |b| {
+        b.iter(|| detector.features_into(black_box(&frames[0].1), 5000.0, &mut ff))
+    });
+
+    let s = 8.0;
+    let mut template =
+        RotationTemplate::new(w / 8, h / 8, (k.fx / s, k.fy / s), (k.cx / s, k.cy / s));
+    let mut next = Pyramid::new(w, h, 4);
+    let mut g1 = Gray::new(w, h);
+    gray_from_rgb_into(&frames[1].0, &mut g1);
+    next.build(&g1);
+    g.bench_function("initial_rotation_80x60", |b| {
+        b.iter(|| {
+            template.set_reference(&pyramid.levels[3]);
+            black_box(template.estimate(&next.levels[3], Rotation3::identity(), 8))
+        })
+    });
+
+    let mut vo = VisualOdometry::new(OdometryConfig::default(), k);
+    let mut i = 0;
+    g.bench_function("whole_step", |b| {
+        b.iter(|| {
+            i = (i + 1) % frames.len();
+            black_box(vo.step(&frames[i].0, &frames[i].1, 5000.0, None))
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, stages);
+criterion_main!(benches);
