@@ -541,37 +541,7 @@ fn sequence_intrinsics(flag: Option<&str>, seq: &tum::Sequence) -> Result<Intrin
     })
 }
 
-/// Decodes one RGB-D pair; checks sizes against the intrinsics.
-pub fn load_rgbd(
-    seq: &tum::Sequence,
-    pair: &tum::FramePair,
-    k: &Intrinsics,
-) -> Result<(image::RgbImage, Vec<u16>)> {
-    let rgb = image::open(seq.dir.join(&pair.rgb))
-        .with_context(|| format!("cannot decode {}", pair.rgb))?
-        .to_rgb8();
-    let depth = match image::open(seq.dir.join(&pair.depth))
-        .with_context(|| format!("cannot decode {}", pair.depth))?
-    {
-        image::DynamicImage::ImageLuma16(d) => d.into_raw(),
-        other => bail!(
-            "{}: depth must be a 16-bit grey PNG, found {:?}",
-            pair.depth,
-            other.color()
-        ),
-    };
-    if rgb.width() != k.width || rgb.height() != k.height || depth.len() != k.pixel_count() {
-        bail!(
-            "{}: image size {}x{} does not match the intrinsics ({}x{})",
-            pair.rgb,
-            rgb.width(),
-            rgb.height(),
-            k.width,
-            k.height
-        );
-    }
-    Ok((rgb, depth))
-}
+pub use crate::replay::load_rgbd;
 
 /// Median and 99th percentile of a sample.
 fn quantiles(values: &[f64]) -> (f64, f64) {
@@ -585,7 +555,7 @@ fn quantiles(values: &[f64]) -> (f64, f64) {
 }
 
 fn odometry(a: OdometryArgs) -> Result<()> {
-    use crate::odometry::{OdometryConfig, TrackingState, VisualOdometry, integrate_gyro};
+    use crate::odometry::{OdometryConfig, VisualOdometry};
     let seq = tum::Sequence::open(&a.tum)?;
     let k = sequence_intrinsics(a.intrinsics.as_deref(), &seq)?;
     let depth_scale = seq.camera.map(|c| c.depth_scale).unwrap_or(5000.0);
@@ -612,58 +582,46 @@ fn odometry(a: OdometryArgs) -> Result<()> {
         });
     }
     let bar = progress_bar(seq.frames.len() as u64, "odometry");
-    let mut traj = String::from(
-        "# timestamp tx ty tz qx qy qz qw (world_from_camera; world = first camera frame)\n",
-    );
-    let mut totals = Vec::with_capacity(seq.frames.len());
-    let mut stages: [Vec<f64>; 6] = Default::default();
-    let (mut lost, mut degraded, mut keyframes) = (0usize, 0usize, 0usize);
-    let mut inliers = Vec::with_capacity(seq.frames.len());
-    let mut prev_t: Option<f64> = None;
-    for pair in &seq.frames {
-        let (rgb, depth) = load_rgbd(&seq, pair, &k)?;
-        let gyro = match (use_gyro, prev_t) {
-            (true, Some(t0)) => integrate_gyro(&seq.gyroscope, t0, pair.rgb_t_s),
-            _ => None,
-        };
-        let out = vo.step(rgb.as_raw(), &depth, depth_scale, gyro);
-        prev_t = Some(pair.rgb_t_s);
-        tum::push_pose_line(&mut traj, pair.rgb_t_s, &out.world_from_camera);
-        let t = out.times;
-        totals.push(t.total_ms);
-        for (s, v) in stages.iter_mut().zip([
-            t.pyramid_ms,
-            t.features_ms,
-            t.rotation_ms,
-            t.matching_ms,
-            t.clique_ms,
-            t.refine_ms,
-        ]) {
-            s.push(v);
-        }
-        if a.trace {
-            eprintln!(
-                "{:.3} {:?} f {} m {} i {} e {:.2}",
-                pair.rgb_t_s,
-                out.health.state,
-                out.health.features,
-                out.health.matches,
-                out.health.inliers,
-                out.health.reprojection_px
-            );
-        }
-        match out.health.state {
-            TrackingState::Lost => lost += 1,
-            TrackingState::Degraded => degraded += 1,
-            TrackingState::Ok => {}
-        }
-        keyframes += out.health.new_keyframe as usize;
-        inliers.push(out.health.inliers as f64);
-        bar.inc(1);
-    }
+    let run = crate::replay::odometry(
+        &seq,
+        &k,
+        depth_scale,
+        &mut vo,
+        use_gyro,
+        &mut |pair, out| {
+            if a.trace {
+                eprintln!(
+                    "{:.3} {:?} f {} m {} i {} e {:.2}",
+                    pair.rgb_t_s,
+                    out.health.state,
+                    out.health.features,
+                    out.health.matches,
+                    out.health.inliers,
+                    out.health.reprojection_px
+                );
+            }
+            bar.inc(1);
+        },
+    )?;
     bar.finish_and_clear();
+    let mut traj = String::from(
+        "# timestamp tx ty tz qx qy qz qw (world_from_camera; world = first camera frame, or the building with --building)\n",
+    );
+    for (t, pose) in &run.poses {
+        tum::push_pose_line(&mut traj, *t, pose);
+    }
+    let crate::replay::OdometryRun {
+        lost,
+        degraded,
+        keyframes,
+        totals,
+        stages,
+        inliers,
+        ..
+    } = &run;
+    let (lost, degraded, keyframes) = (*lost, *degraded, *keyframes);
     std::fs::write(&a.out, traj).with_context(|| format!("cannot write {}", a.out.display()))?;
-    let (median, p99) = quantiles(&totals);
+    let (median, p99) = quantiles(totals);
     let names = [
         "pyramid",
         "features",
@@ -674,7 +632,7 @@ fn odometry(a: OdometryArgs) -> Result<()> {
     ];
     let stage_medians: serde_json::Map<String, serde_json::Value> = names
         .iter()
-        .zip(&stages)
+        .zip(stages)
         .map(|(n, v)| (format!("{n}_ms"), serde_json::json!(quantiles(v).0)))
         .collect();
     let report = serde_json::json!({
@@ -682,7 +640,7 @@ fn odometry(a: OdometryArgs) -> Result<()> {
         "lost_frames": lost,
         "degraded_frames": degraded,
         "keyframes": keyframes,
-        "inliers_median": quantiles(&inliers).0,
+        "inliers_median": quantiles(inliers).0,
         "ms_per_frame": { "median": median, "p99": p99, "mean": totals.iter().sum::<f64>() / totals.len().max(1) as f64 },
         "stage_ms_median": stage_medians,
         "gyro_prior": use_gyro,
@@ -985,13 +943,49 @@ fn demo(a: DemoArgs) -> Result<()> {
         &rec_dir,
         &opts,
     )?;
+    // The wearable's own estimate: initialise on the floor, gravity and
+    // north at Room 101C, then visual odometry with the gyroscope prior.
+    let ground_truth = tum::read_trajectory(&rec_dir.join("groundtruth.txt"))?;
+    let seq = tum::Sequence::open(&rec_dir)?;
+    let start = Vector2::from(
+        building
+            .find_poi("Room 101C")
+            .context("sample office has Room 101C")?
+            .at,
+    );
+    let (init, _) = initialise_sequence(&seq, &k, 5000.0, building.north_deg, start)?;
+    let mut vo =
+        crate::odometry::VisualOdometry::new(crate::odometry::OdometryConfig::default(), k);
+    vo.reset(init.world_from_camera);
+    let bar = progress_bar(seq.frames.len() as u64, "odometry");
+    let run = crate::replay::odometry(&seq, &k, 5000.0, &mut vo, true, &mut |_, _| bar.inc(1))?;
+    bar.finish_and_clear();
+    let mut est = String::new();
+    for (t, p) in &run.poses {
+        tum::push_pose_line(&mut est, *t, p);
+    }
+    std::fs::write(out.join("odometry.txt"), est)?;
+    let ate = crate::evaluation::absolute_trajectory_error(&ground_truth, &run.poses)
+        .context("trajectories overlap")?;
+    let end_error = (ground_truth.last().context("poses")?.1.translation.vector
+        - run.poses.last().context("poses")?.1.translation.vector)
+        .xy()
+        .norm();
+    let (median_ms, p99_ms) = quantiles(&run.totals);
+
     let mut plan = PlanView::new(level, 0.05);
-    let walked: Vec<Vector2<f64>> = tum::read_trajectory(&rec_dir.join("groundtruth.txt"))?
+    let walked: Vec<Vector2<f64>> = ground_truth
+        .iter()
+        .map(|(_, p)| p.translation.vector.xy())
+        .collect();
+    let estimated: Vec<Vector2<f64>> = run
+        .poses
         .iter()
         .map(|(_, p)| p.translation.vector.xy())
         .collect();
     plan.polyline(&walk.path.points, [60, 120, 255]);
     plan.polyline(&walked, [0, 160, 60]);
+    plan.polyline(&estimated, [220, 0, 0]);
     for p in building.pois.iter().filter(|p| p.level == level.level) {
         plan.dot(Vector2::from(p.at), 0.15, [230, 120, 0]);
     }
@@ -1006,9 +1000,21 @@ fn demo(a: DemoArgs) -> Result<()> {
         rec_dir.display()
     );
     println!(
-        "  pictures: {}/plan.png (walls black, clutter red, overhangs purple, path blue, walked green), ground-truth-grid.png, view*-rgb.png",
+        "  odometry (initialised at Room 101C: camera {:.2} m above the floor): {} frames, {} lost; ATE {:.3} m after alignment, \
+         {:.2} m from the true end point in the building frame; {median_ms:.1} ms/frame median, {p99_ms:.1} ms p99: {}",
+        init.height_m,
+        run.poses.len(),
+        run.lost,
+        ate.rmse_m,
+        end_error,
+        out.join("odometry.txt").display()
+    );
+    println!(
+        "  pictures: {}/plan.png (walls black, clutter red, overhangs purple, path blue, walked green, odometry red), ground-truth-grid.png, view*-rgb.png",
         out.display()
     );
-    println!("Still to come: odometry, mapping, planning and haptic guidance (issues 3-7).");
+    println!(
+        "Still to come: mapping, planning and haptic guidance (issue 4), the server (5, 6), the vest and phone (7)."
+    );
     Ok(())
 }

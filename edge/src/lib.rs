@@ -7,6 +7,7 @@
 //! - [`vision`]: grey pyramids, FAST corners, patch descriptors.
 //! - [`initialisation`]: first pose from the floor plane, gravity and north.
 //! - [`odometry`]: FOVIS-style visual odometry with tracking health.
+//! - [`replay`]: a recorded sequence through the odometry.
 //! - [`sim`]: the building simulator that stands in for the camera, the IMU
 //!   and the blind user: scene geometry, RGB-D rendering with Kinect noise,
 //!   a 9-DOF IMU, the walker who follows cues, and recording to TUM layout.
@@ -22,6 +23,7 @@ pub mod cli;
 pub mod evaluation;
 pub mod initialisation;
 pub mod odometry;
+pub mod replay;
 pub mod sim;
 pub mod tum;
 pub mod vision;

@@ -261,29 +261,20 @@ fn recorded_walk_is_a_valid_tum_sequence_that_evo_loads() {
     );
 }
 
-struct OdometryRun {
-    poses: Vec<(f64, nalgebra::Isometry3<f64>)>,
-    lost: usize,
-}
-
 /// Runs the odometry over a TUM folder as the `odometry` command does.
-fn run_odometry(dir: &Path, intrinsics: Option<wayfinder_edge::camera::Intrinsics>) -> OdometryRun {
-    use wayfinder_edge::odometry::{OdometryConfig, TrackingState, VisualOdometry, integrate_gyro};
+fn run_odometry(
+    dir: &Path,
+    intrinsics: Option<wayfinder_edge::camera::Intrinsics>,
+) -> wayfinder_edge::replay::OdometryRun {
+    use wayfinder_edge::odometry::{OdometryConfig, VisualOdometry};
     let seq = tum::Sequence::open(dir).expect("sequence");
     let k = intrinsics
         .or(seq.camera.map(|c| c.intrinsics()))
         .unwrap_or(wayfinder_edge::camera::Intrinsics::FR1);
     let mut vo = VisualOdometry::new(OdometryConfig::default(), k);
-    let (mut poses, mut lost, mut prev) = (Vec::new(), 0, None);
-    for pair in &seq.frames {
-        let (rgb, depth) = wayfinder_edge::cli::load_rgbd(&seq, pair, &k).expect("frame decodes");
-        let gyro = prev.and_then(|t0| integrate_gyro(&seq.gyroscope, t0, pair.rgb_t_s));
-        let out = vo.step(rgb.as_raw(), &depth, 5000.0, gyro);
-        prev = Some(pair.rgb_t_s);
-        lost += (out.health.state == TrackingState::Lost) as usize;
-        poses.push((pair.rgb_t_s, out.world_from_camera));
-    }
-    OdometryRun { poses, lost }
+    let use_gyro = !seq.gyroscope.is_empty();
+    wayfinder_edge::replay::odometry(&seq, &k, 5000.0, &mut vo, use_gyro, &mut |_, _| {})
+        .expect("frames decode")
 }
 
 #[test]
