@@ -14,6 +14,20 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 
+/// The non-empty, non-comment lines of a TUM text file, trimmed, with their
+/// 1-based line numbers.
+fn data_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    text.lines()
+        .enumerate()
+        .map(|(n, l)| (n + 1, l.trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'))
+}
+
+/// A file's text, with the path in the error.
+fn read_text(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))
+}
+
 /// One timestamped pose of a trajectory.
 pub type StampedPose = (f64, Isometry3<f64>);
 
@@ -39,33 +53,25 @@ pub fn push_pose_line(out: &mut String, t_s: f64, pose: &Isometry3<f64>) {
 /// Parses a trajectory text; names the line of any malformed entry.
 pub fn parse_trajectory(text: &str, origin: &str) -> Result<Vec<StampedPose>> {
     let mut poses = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
+    for (n, line) in data_lines(&text) {
         let values: Vec<f64> = line
             .split_whitespace()
             .map(|v| v.parse::<f64>())
             .collect::<Result<_, _>>()
-            .with_context(|| format!("{origin}:{}: not a number in {line:?}", n + 1))?;
+            .with_context(|| format!("{origin}:{}: not a number in {line:?}", n))?;
         if values.len() != 8 {
             bail!(
                 "{origin}:{}: expected 8 values (timestamp tx ty tz qx qy qz qw), found {}",
-                n + 1,
+                n,
                 values.len()
             );
         }
         if values.iter().any(|v| !v.is_finite()) {
-            bail!("{origin}:{}: values must be finite", n + 1);
+            bail!("{origin}:{}: values must be finite", n);
         }
         let q = Quaternion::new(values[7], values[4], values[5], values[6]);
         if (q.norm() - 1.0).abs() > 1e-2 {
-            bail!(
-                "{origin}:{}: quaternion norm {:.4} is not 1",
-                n + 1,
-                q.norm()
-            );
+            bail!("{origin}:{}: quaternion norm {:.4} is not 1", n, q.norm());
         }
         poses.push((
             values[0],
@@ -80,32 +86,22 @@ pub fn parse_trajectory(text: &str, origin: &str) -> Result<Vec<StampedPose>> {
 
 /// Reads a trajectory file.
 pub fn read_trajectory(path: &Path) -> Result<Vec<StampedPose>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = read_text(path)?;
     parse_trajectory(&text, &path.display().to_string())
 }
 
 /// Reads an image list (`rgb.txt`, `depth.txt`): (timestamp, file name).
 pub fn read_image_list(path: &Path) -> Result<Vec<(f64, String)>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = read_text(path)?;
     let mut out = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
+    for (n, line) in data_lines(&text) {
         let mut parts = line.split_whitespace();
         let (Some(t), Some(file)) = (parts.next(), parts.next()) else {
-            bail!(
-                "{}:{}: expected `timestamp filename`",
-                path.display(),
-                n + 1
-            );
+            bail!("{}:{}: expected `timestamp filename`", path.display(), n);
         };
         let t: f64 = t
             .parse()
-            .with_context(|| format!("{}:{}: bad timestamp {t:?}", path.display(), n + 1))?;
+            .with_context(|| format!("{}:{}: bad timestamp {t:?}", path.display(), n))?;
         out.push((t, file.to_string()));
     }
     Ok(out)
@@ -226,25 +222,20 @@ impl Sequence {
 
 /// Reads `associations.txt`: `rgb_t rgb_file depth_t depth_file` lines.
 pub fn read_associations(path: &Path) -> Result<Vec<FramePair>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = read_text(path)?;
     let mut out = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
+    for (n, line) in data_lines(&text) {
         let parts: Vec<&str> = line.split_whitespace().collect();
         if parts.len() < 4 {
             bail!(
                 "{}:{}: expected `rgb_t rgb_file depth_t depth_file`",
                 path.display(),
-                n + 1
+                n
             );
         }
         let t = |s: &str| {
             s.parse::<f64>()
-                .with_context(|| format!("{}:{}: bad timestamp {s:?}", path.display(), n + 1))
+                .with_context(|| format!("{}:{}: bad timestamp {s:?}", path.display(), n))
         };
         out.push(FramePair {
             rgb_t_s: t(parts[0])?,
@@ -258,21 +249,16 @@ pub fn read_associations(path: &Path) -> Result<Vec<FramePair>> {
 
 /// Reads `timestamp x y z` lines.
 pub fn read_vectors(path: &Path) -> Result<Vec<StampedVector>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = read_text(path)?;
     let mut out = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
+    for (n, line) in data_lines(&text) {
         let v: Vec<f64> = line
             .split_whitespace()
             .map(str::parse)
             .collect::<Result<_, _>>()
-            .with_context(|| format!("{}:{}: not a number", path.display(), n + 1))?;
+            .with_context(|| format!("{}:{}: not a number", path.display(), n))?;
         if v.len() != 4 {
-            bail!("{}:{}: expected `timestamp x y z`", path.display(), n + 1);
+            bail!("{}:{}: expected `timestamp x y z`", path.display(), n);
         }
         out.push((v[0], nalgebra::Vector3::new(v[1], v[2], v[3])));
     }
