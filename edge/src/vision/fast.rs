@@ -68,6 +68,7 @@ pub fn detect_into(
         return;
     }
     let n = w - 2 * border;
+    let start = out.len();
     // Row buffers: thresholds and the 16-bit bright/dark masks of every
     // pixel, built one circle position at a time so the loops vectorise.
     let mut hi = [0u8; MAX_ROW];
@@ -130,10 +131,21 @@ pub fn detect_into(
                 | (((k & 0x01) != 0) & ((k & 0x10) != 0)) as u8;
         }
         let score_row = &mut scores[y * w + border..y * w + border + n];
-        for x in 0..n {
-            if candidate[x] == 0 {
+        // Skip runs of non-candidates eight at a time.
+        let mut x = 0;
+        while x < n {
+            if x + 8 <= n
+                && u64::from_ne_bytes(candidate[x..x + 8].try_into().expect("8 bytes")) == 0
+            {
+                x += 8;
                 continue;
             }
+            let here = x;
+            x += 1;
+            if candidate[here] == 0 {
+                continue;
+            }
+            let x = here;
             let bm = b_lo[x] as u16 | (b_hi[x] as u16) << 8;
             let dm = d_lo[x] as u16 | (d_hi[x] as u16) << 8;
             let mask = if has_run_of_nine(bm) {
@@ -155,29 +167,30 @@ pub fn detect_into(
                     score += (v - c).abs() - t;
                 }
             }
-            score_row[x] = (score.max(0) as u32 + 1).min(u16::MAX as u32) as u16;
+            let s = (score.max(0) as u32 + 1).min(u16::MAX as u32) as u16;
+            score_row[x] = s;
+            out.push(Corner {
+                x: (border + x) as u16,
+                y: y as u16,
+                score: s,
+            });
         }
     }
-    for y in border..h - border {
-        for x in border..w - border {
-            let k = y * w + x;
-            let s = scores[k];
-            if s == 0 {
-                continue;
-            }
-            // Strict maximum over earlier neighbours, >= over later ones, so
-            // plateaus keep exactly one corner.
-            let before = [k - w - 1, k - w, k - w + 1, k - 1];
-            let after = [k + 1, k + w - 1, k + w, k + w + 1];
-            if before.iter().all(|&j| s > scores[j]) && after.iter().all(|&j| s >= scores[j]) {
-                out.push(Corner {
-                    x: x as u16,
-                    y: y as u16,
-                    score: s,
-                });
-            }
+    // Non-maximum suppression over the scored pixels only: strict maximum
+    // over earlier neighbours, >= over later ones, so plateaus keep one.
+    let mut kept = start;
+    for i in start..out.len() {
+        let c = out[i];
+        let k = c.y as usize * w + c.x as usize;
+        let s = c.score;
+        let before = [k - w - 1, k - w, k - w + 1, k - 1];
+        let after = [k + 1, k + w - 1, k + w, k + w + 1];
+        if before.iter().all(|&j| s > scores[j]) && after.iter().all(|&j| s >= scores[j]) {
+            out[kept] = c;
+            kept += 1;
         }
     }
+    out.truncate(kept);
 }
 
 /// Widest image row the detector handles (stack buffers), pixels.
