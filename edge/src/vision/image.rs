@@ -60,18 +60,45 @@ pub fn gray_from_rgb_into(rgb: &[u8], out: &mut Gray) {
 fn row_taps(row: &[u8], step: usize, out: &mut [u16]) {
     let w = row.len();
     let px = |x: isize| row[x.clamp(0, w as isize - 1) as usize] as u16;
-    for (i, o) in out.iter_mut().enumerate() {
-        let x = i * step;
-        *o = if x >= 2 && x + 2 < w {
-            row[x - 2] as u16
+    let edge = |x: usize| {
+        let x = x as isize;
+        px(x - 2) + 4 * px(x - 1) + 6 * px(x) + 4 * px(x + 1) + px(x + 2)
+    };
+    // Interior outputs: every tap inside the row, no clamping, so the loop
+    // vectorises (the borders are two pixels each side).
+    let n = out.len();
+    let first = 2usize.div_ceil(step).min(n);
+    let last = if w >= 3 {
+        ((w - 3) / step + 1).min(n)
+    } else {
+        0
+    };
+    for (i, o) in out.iter_mut().enumerate().take(first) {
+        *o = edge(i * step);
+    }
+    if step == 1 && last > first {
+        let (a, b, c, d, e) = (
+            &row[first - 2..],
+            &row[first - 1..],
+            &row[first..],
+            &row[first + 1..],
+            &row[first + 2..],
+        );
+        for (j, o) in out[first..last].iter_mut().enumerate() {
+            *o = a[j] as u16 + 4 * b[j] as u16 + 6 * c[j] as u16 + 4 * d[j] as u16 + e[j] as u16;
+        }
+    } else {
+        for (i, o) in out.iter_mut().enumerate().take(last).skip(first) {
+            let x = i * step;
+            *o = row[x - 2] as u16
                 + 4 * row[x - 1] as u16
                 + 6 * row[x] as u16
                 + 4 * row[x + 1] as u16
-                + row[x + 2] as u16
-        } else {
-            let x = x as isize;
-            px(x - 2) + 4 * px(x - 1) + 6 * px(x) + 4 * px(x + 1) + px(x + 2)
-        };
+                + row[x + 2] as u16;
+        }
+    }
+    for (i, o) in out.iter_mut().enumerate().skip(last.max(first)) {
+        *o = edge(i * step);
     }
 }
 
@@ -181,6 +208,26 @@ mod tests {
         assert_eq!(out.at(10, 5), 36);
         assert_eq!(out.at(11, 5), 24);
         assert_eq!(out.at(13, 5), 0);
+    }
+
+    #[test]
+    fn row_taps_match_the_clamped_definition() {
+        for w in [1usize, 2, 3, 4, 5, 8, 17, 64] {
+            let row: Vec<u8> = (0..w).map(|i| ((i * 97 + 13) % 256) as u8).collect();
+            for step in [1usize, 2] {
+                let mut out = vec![0u16; w.div_ceil(step)];
+                row_taps(&row, step, &mut out);
+                let px = |x: isize| row[x.clamp(0, w as isize - 1) as usize] as u16;
+                for (i, &o) in out.iter().enumerate() {
+                    let x = (i * step) as isize;
+                    assert_eq!(
+                        o,
+                        px(x - 2) + 4 * px(x - 1) + 6 * px(x) + 4 * px(x + 1) + px(x + 2),
+                        "w {w} step {step} i {i}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
