@@ -15,6 +15,10 @@ pub struct CliqueFinder {
     adjacency: Vec<u64>,
     degree: Vec<u32>,
     candidates: Vec<u64>,
+    /// Points of both frames, single precision, one row per match.
+    soa: Vec<[f32; 6]>,
+    /// Consistency of one row's pairs.
+    flags: Vec<u8>,
 }
 
 impl CliqueFinder {
@@ -26,6 +30,8 @@ impl CliqueFinder {
             adjacency: Vec::with_capacity(max_matches * words),
             degree: Vec::with_capacity(max_matches),
             candidates: Vec::with_capacity(words),
+            soa: Vec::with_capacity(max_matches),
+            flags: Vec::with_capacity(max_matches),
         }
     }
 
@@ -49,12 +55,30 @@ impl CliqueFinder {
         self.adjacency.resize(n * words, 0);
         self.degree.clear();
         self.degree.resize(n, 0);
-        let t2 = threshold_m;
+        // Pairwise distances in single precision, structure of arrays: the
+        // inner loop vectorises (sqrtps); bits are set from a flag row.
+        self.soa.clear();
+        for (p, q) in a.iter().zip(b) {
+            self.soa.push([
+                p.x as f32, p.y as f32, p.z as f32, q.x as f32, q.y as f32, q.z as f32,
+            ]);
+        }
+        let t = threshold_m as f32;
+        self.flags.clear();
+        self.flags.resize(n, 0);
         for i in 0..n {
+            let pi = self.soa[i];
+            let rest = &self.soa[i + 1..];
+            let flags = &mut self.flags[i + 1..];
+            for (f, pj) in flags.iter_mut().zip(rest) {
+                let (dx, dy, dz) = (pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]);
+                let (ex, ey, ez) = (pj[3] - pi[3], pj[4] - pi[4], pj[5] - pi[5]);
+                let da = (dx * dx + dy * dy + dz * dz).sqrt();
+                let db = (ex * ex + ey * ey + ez * ez).sqrt();
+                *f = ((da - db).abs() < t) as u8;
+            }
             for j in i + 1..n {
-                let da = (a[i] - a[j]).norm();
-                let db = (b[i] - b[j]).norm();
-                if (da - db).abs() < t2 {
+                if self.flags[j] != 0 {
                     self.adjacency[i * words + j / 64] |= 1 << (j % 64);
                     self.adjacency[j * words + i / 64] |= 1 << (i % 64);
                     self.degree[i] += 1;

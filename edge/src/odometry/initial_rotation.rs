@@ -14,7 +14,7 @@ use crate::vision::image::Gray;
 
 /// Smallest |gx| + |gy| of a pixel used, grey levels per pixel: weaker ones
 /// add cost and little information (about half the pixels of a 1/8 image).
-const MIN_GRADIENT: f32 = 4.0;
+const MIN_GRADIENT: f32 = 6.0;
 
 /// Precomputed reference data for one reference image.
 #[derive(Debug, Clone)]

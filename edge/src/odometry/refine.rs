@@ -145,7 +145,7 @@ pub fn refine(
             UnitQuaternion::from_rotation_matrix(&Rotation3::new(w)),
         );
         *m = step * *m;
-        if delta.norm() < 1e-8 {
+        if delta.norm() < 1e-7 {
             break;
         }
     }

@@ -199,20 +199,20 @@ const MAX_ROW: usize = 2048;
 /// Keeps the `per_bucket` strongest corners of each `bucket_px` square cell.
 /// Sorts `corners` in place (no allocation) and truncates it.
 pub fn bucket(corners: &mut Vec<Corner>, width: usize, bucket_px: usize, per_bucket: usize) {
-    let cols = width.div_ceil(bucket_px);
-    let key = |c: &Corner| (c.y as usize / bucket_px) * cols + c.x as usize / bucket_px;
-    corners.sort_unstable_by(|a, b| {
-        key(a)
-            .cmp(&key(b))
-            .then(b.score.cmp(&a.score))
-            .then((a.y, a.x).cmp(&(b.y, b.x)))
-    });
+    let cols = width.div_ceil(bucket_px) as u64;
+    // One u64 key per corner: bucket, then score (descending), then
+    // position, so the sort compares plain integers.
+    let key = |c: &Corner| {
+        let b = (c.y as u64 / bucket_px as u64) * cols + c.x as u64 / bucket_px as u64;
+        (b << 48) | ((u16::MAX - c.score) as u64) << 32 | (c.y as u64) << 16 | c.x as u64
+    };
+    corners.sort_unstable_by_key(key);
     let mut kept = 0;
     let mut i = 0;
     while i < corners.len() {
-        let k = key(&corners[i]);
+        let b = key(&corners[i]) >> 48;
         let mut j = i;
-        while j < corners.len() && key(&corners[j]) == k {
+        while j < corners.len() && key(&corners[j]) >> 48 == b {
             if j - i < per_bucket {
                 corners[kept] = corners[j];
                 kept += 1;
