@@ -384,17 +384,24 @@ impl VisualOdometry {
                         velocity.translation.vector *= LOST_VELOCITY_DECAY;
                         self.velocity = velocity;
                         self.world_from_camera *= velocity.inverse();
+                        self.prev_from_ref = velocity * self.prev_from_ref;
                     }
                     None => self.velocity = Isometry3::identity(),
                 }
-                self.make_current_the_reference();
+                // A frame that sees almost nothing (covered lens, blur, a
+                // blank wall) is no key frame: keep the last one, so the next
+                // good frame matches against it.
+                let new_keyframe = features >= 2 * self.config.min_inliers;
+                if new_keyframe {
+                    self.make_current_the_reference();
+                }
                 Health {
                     state: TrackingState::Lost,
                     features,
                     matches,
                     inliers: self.inliers.len(),
                     reprojection_px: f64::NAN,
-                    new_keyframe: true,
+                    new_keyframe,
                 }
             }
         };
@@ -607,4 +614,68 @@ pub fn integrate_gyro(samples: &[(f64, Vector3<f64>)], t0: f64, t1: f64) -> Opti
         }
     }
     any.then(|| prev_from_cur.inverse())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cli::bench_poses;
+    use crate::sim::render::{RenderSettings, Renderer, RgbdFrame};
+    use crate::sim::scene::LevelScene;
+
+    #[test]
+    fn lost_tracking_is_reported_and_tracking_recovers() {
+        let building = wayfinder_api::samples::load("office")
+            .expect("sample")
+            .expect("valid");
+        let level = LevelScene::new(&building.levels[0]);
+        let k = Intrinsics::simulated_fr1();
+        let poses = bench_poses(&building, &level, 1800).expect("poses");
+        let mut renderer = Renderer::new(&level, k);
+        let mut vo = VisualOdometry::new(OdometryConfig::default(), k);
+        let mut frame = RgbdFrame::new(&k);
+        let mut states = Vec::new();
+        for (i, pose) in poses[..12].iter().enumerate() {
+            if i == 6 {
+                // A covered lens: black, no depth.
+                let blind = RgbdFrame::new(&k);
+                states.push(vo.step(&blind.rgb, &blind.depth, 5000.0, None));
+                continue;
+            }
+            renderer.render_into(
+                pose,
+                &RenderSettings {
+                    seed: 2,
+                    frame: i as u64,
+                    noisy: true,
+                },
+                &mut frame,
+            );
+            states.push(vo.step(&frame.rgb, &frame.depth, 5000.0, None));
+        }
+        assert!(
+            states[..6]
+                .iter()
+                .all(|o| o.health.state == TrackingState::Ok),
+            "tracking before"
+        );
+        let blind = &states[6];
+        assert_eq!(
+            blind.health.state,
+            TrackingState::Lost,
+            "a blind frame is lost, not Ok"
+        );
+        assert!(blind.health.reprojection_px.is_nan());
+        // Without a gyroscope the pose is held, and the state says why.
+        assert_eq!(blind.world_from_camera, states[5].world_from_camera);
+        // The blind frame is no key frame: the next frame tracks against the
+        // last good one at once.
+        assert!(!blind.health.new_keyframe);
+        assert!(
+            states[7..]
+                .iter()
+                .all(|o| o.health.state == TrackingState::Ok),
+            "tracking recovers"
+        );
+    }
 }
