@@ -53,7 +53,7 @@ pub fn push_pose_line(out: &mut String, t_s: f64, pose: &Isometry3<f64>) {
 /// Parses a trajectory text; names the line of any malformed entry.
 pub fn parse_trajectory(text: &str, origin: &str) -> Result<Vec<StampedPose>> {
     let mut poses = Vec::new();
-    for (n, line) in data_lines(&text) {
+    for (n, line) in data_lines(text) {
         let values: Vec<f64> = line
             .split_whitespace()
             .map(|v| v.parse::<f64>())
