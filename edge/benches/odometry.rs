@@ -1,7 +1,8 @@
 //! Criterion benchmarks of the odometry's stages on two real frames of the
 //! shared TUM fr1/rpy excerpt (`../shared/data/tum-fr1-rpy`), one core:
 //! pyramid, FAST, features (FAST + buckets + depth + descriptors), the
-//! initial rotation, and the whole step (match, clique, Horn, refinement).
+//! initial rotation, and the whole step (match, clique, Horn, refinement);
+//! and on synthetic matches: the clique, Horn and the refinement.
 //!
 //! Run: `cargo bench -p wayfinder-edge --bench odometry`.
 
@@ -9,10 +10,13 @@ use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use nalgebra::Rotation3;
+use nalgebra::{Isometry3, Point3, Rotation3, Vector2, Vector3};
+use wayfinder_edge::absolute_orientation::horn;
 use wayfinder_edge::camera::Intrinsics;
+use wayfinder_edge::odometry::clique::CliqueFinder;
 use wayfinder_edge::odometry::features::{FeatureConfig, FeatureDetector, FrameFeatures};
 use wayfinder_edge::odometry::initial_rotation::RotationTemplate;
+use wayfinder_edge::odometry::refine::{Correspondence, Pinhole, refine};
 use wayfinder_edge::odometry::{OdometryConfig, VisualOdometry};
 use wayfinder_edge::tum::Sequence;
 use wayfinder_edge::vision::fast;
@@ -98,5 +102,71 @@ fn stages(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, stages);
+/// Synthetic matches: `inliers` moved rigidly, `outliers` displaced.
+fn synthetic_matches(
+    inliers: usize,
+    outliers: usize,
+) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Isometry3<f64>) {
+    let motion = Isometry3::new(
+        Vector3::new(0.02, -0.01, 0.03),
+        Vector3::new(0.01, 0.02, -0.01),
+    );
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for i in 0..inliers + outliers {
+        let f = i as f64;
+        let p = Vector3::new(
+            (f * 0.37).sin() * 1.5,
+            (f * 0.91).cos(),
+            1.0 + (f * 0.13) % 3.0,
+        );
+        let q = (motion * Point3::from(p)).coords;
+        a.push(p);
+        b.push(if i < inliers {
+            q
+        } else {
+            q + Vector3::new(0.3, -0.2, 0.25 * (f * 1.7).sin())
+        });
+    }
+    (a, b, motion)
+}
+
+fn geometry(c: &mut Criterion) {
+    let mut g = c.benchmark_group("odometry_geometry");
+    let (a, b, motion) = synthetic_matches(400, 200);
+    let mut finder = CliqueFinder::with_capacity(600);
+    let mut clique = Vec::new();
+    g.bench_function("clique_600_matches", |bch| {
+        bch.iter(|| finder.find(black_box(&a), black_box(&b), 0.1, &mut clique))
+    });
+    g.bench_function("horn_400_pairs", |bch| {
+        bch.iter(|| black_box(horn(a[..400].iter().zip(&b[..400]))))
+    });
+    let cam = Pinhole {
+        f: (517.3, 516.5),
+        c: (318.6, 255.3),
+    };
+    let project = |p: &Vector3<f64>| {
+        Vector2::new(cam.f.0 * p.x / p.z + cam.c.0, cam.f.1 * p.y / p.z + cam.c.1)
+    };
+    let corr: Vec<Correspondence> = a[..400]
+        .iter()
+        .zip(&b[..400])
+        .map(|(p, q)| Correspondence {
+            ref_point: *p,
+            cur_point: *q,
+            ref_px: project(p),
+            cur_px: project(q),
+        })
+        .collect();
+    let inliers: Vec<usize> = (0..400).collect();
+    g.bench_function("refine_400_inliers_6_iterations", |bch| {
+        bch.iter(|| {
+            let mut m = motion * Isometry3::new(Vector3::new(0.01, 0.0, 0.0), Vector3::zeros());
+            black_box(refine(&mut m, &corr, &inliers, &cam, 6))
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, stages, geometry);
 criterion_main!(benches);

@@ -15,8 +15,9 @@ pub struct CliqueFinder {
     adjacency: Vec<u64>,
     degree: Vec<u32>,
     candidates: Vec<u64>,
-    /// Points of both frames, single precision, one row per match.
-    soa: Vec<[f32; 6]>,
+    /// Points of both frames, single precision, one vector per coordinate
+    /// (a.x, a.y, a.z, b.x, b.y, b.z) so the pair loop vectorises.
+    soa: [Vec<f32>; 6],
     /// Consistency of one row's pairs.
     flags: Vec<u8>,
 }
@@ -30,8 +31,8 @@ impl CliqueFinder {
             adjacency: Vec::with_capacity(max_matches * words),
             degree: Vec::with_capacity(max_matches),
             candidates: Vec::with_capacity(words),
-            soa: Vec::with_capacity(max_matches),
-            flags: Vec::with_capacity(max_matches),
+            soa: std::array::from_fn(|_| Vec::with_capacity(max_matches)),
+            flags: Vec::with_capacity(words * 64),
         }
     }
 
@@ -55,36 +56,48 @@ impl CliqueFinder {
         self.adjacency.resize(n * words, 0);
         self.degree.clear();
         self.degree.resize(n, 0);
-        // Pairwise distances in single precision, structure of arrays: the
-        // inner loop vectorises (sqrtps); bits are set from a flag row.
-        self.soa.clear();
+        // Pairwise distances in single precision, structure of arrays: for
+        // each match, a vectorised pass over all others gives a row of 0/1
+        // flags, packed eight at a time into the adjacency bits (a multiply
+        // gathers the low bit of eight bytes). Full rows: no mirroring.
+        for axis in self.soa.iter_mut() {
+            axis.clear();
+        }
         for (p, q) in a.iter().zip(b) {
-            self.soa.push([
-                p.x as f32, p.y as f32, p.z as f32, q.x as f32, q.y as f32, q.z as f32,
-            ]);
+            for (axis, v) in self.soa.iter_mut().zip([p.x, p.y, p.z, q.x, q.y, q.z]) {
+                axis.push(v as f32);
+            }
         }
         let t = threshold_m as f32;
         self.flags.clear();
-        self.flags.resize(n, 0);
+        self.flags.resize(words * 64, 0);
+        let [ax, ay, az, bx, by, bz] = &self.soa;
         for i in 0..n {
-            let pi = self.soa[i];
-            let rest = &self.soa[i + 1..];
-            let flags = &mut self.flags[i + 1..];
-            for (f, pj) in flags.iter_mut().zip(rest) {
-                let (dx, dy, dz) = (pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]);
-                let (ex, ey, ez) = (pj[3] - pi[3], pj[4] - pi[4], pj[5] - pi[5]);
+            let (pax, pay, paz, pbx, pby, pbz) = (ax[i], ay[i], az[i], bx[i], by[i], bz[i]);
+            let rows = ax.iter().zip(ay).zip(az).zip(bx).zip(by).zip(bz);
+            for (f, (((((&qax, &qay), &qaz), &qbx), &qby), &qbz)) in
+                self.flags[..n].iter_mut().zip(rows)
+            {
+                let (dx, dy, dz) = (qax - pax, qay - pay, qaz - paz);
+                let (ex, ey, ez) = (qbx - pbx, qby - pby, qbz - pbz);
                 let da = (dx * dx + dy * dy + dz * dz).sqrt();
                 let db = (ex * ex + ey * ey + ez * ez).sqrt();
                 *f = ((da - db).abs() < t) as u8;
             }
-            for j in i + 1..n {
-                if self.flags[j] != 0 {
-                    self.adjacency[i * words + j / 64] |= 1 << (j % 64);
-                    self.adjacency[j * words + i / 64] |= 1 << (i % 64);
-                    self.degree[i] += 1;
-                    self.degree[j] += 1;
+            self.flags[i] = 0;
+            let mut degree = 0;
+            for w in 0..words {
+                let mut word = 0u64;
+                for byte in 0..8 {
+                    let at = w * 64 + byte * 8;
+                    let chunk =
+                        u64::from_le_bytes(self.flags[at..at + 8].try_into().expect("8 bytes"));
+                    word |= (chunk.wrapping_mul(0x0102_0408_1020_4080) >> 56) << (8 * byte);
                 }
+                self.adjacency[i * words + w] = word;
+                degree += word.count_ones();
             }
+            self.degree[i] = degree;
         }
         // Seed: the best-connected match.
         let Some(seed) = (0..n).max_by_key(|&i| (self.degree[i], std::cmp::Reverse(i))) else {
