@@ -397,7 +397,11 @@ fn evaluation_reproduces_the_reference_libfovis_scores() {
     let script = "import sys\nfrom evo.tools import file_interface\nfrom evo.core import sync, metrics\n\
 gt = file_interface.read_tum_trajectory_file(sys.argv[1])\nest = file_interface.read_tum_trajectory_file(sys.argv[2])\n\
 gt, est = sync.associate_trajectories(gt, est, max_diff=0.02)\nest.align(gt, correct_scale=False)\n\
-ape = metrics.APE(metrics.PoseRelation.translation_part)\nape.process_data((gt, est))\nprint(ape.get_statistic(metrics.StatisticsType.rmse))\n";
+ape = metrics.APE(metrics.PoseRelation.translation_part)\nape.process_data((gt, est))\nprint(ape.get_statistic(metrics.StatisticsType.rmse))\n\
+from evo.core.units import Unit\n\
+for rel in (metrics.PoseRelation.translation_part, metrics.PoseRelation.rotation_angle_deg): \
+rpe = metrics.RPE(rel, delta=1, delta_unit=Unit.frames, all_pairs=False); rpe.process_data((gt, est)); \
+print(rpe.get_statistic(metrics.StatisticsType.rmse))\n";
     let out = Command::new("python3")
         .args(["-c", script])
         .arg(dir.join("groundtruth.txt"))
@@ -409,10 +413,24 @@ ape = metrics.APE(metrics.PoseRelation.translation_part)\nape.process_data((gt, 
         "evo failed: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let evo_ate: f64 = String::from_utf8_lossy(&out.stdout)
-        .trim()
-        .parse()
-        .expect("a number");
+    let values: Vec<f64> = String::from_utf8_lossy(&out.stdout)
+        .split_whitespace()
+        .map(|v| v.parse().expect("a number"))
+        .collect();
+    let evo_ate = values[0];
+    // RPE over one frame: evo pairs consecutive poses (99 pairs), ours the
+    // pose nearest 1/30 s later without the final pair (98): within 2 %.
+    let (evo_rpe_t, evo_rpe_r) = (values[1], values[2]);
+    assert!(
+        (evo_rpe_t - frame.translation_rmse_m).abs() < 0.02 * evo_rpe_t,
+        "evo RPE {evo_rpe_t} m vs ours {}",
+        frame.translation_rmse_m
+    );
+    assert!(
+        (evo_rpe_r - frame.rotation_rmse_deg).abs() < 0.02 * evo_rpe_r,
+        "evo RPE {evo_rpe_r} deg vs ours {}",
+        frame.rotation_rmse_deg
+    );
     assert!(
         (evo_ate - ate.rmse_m).abs() < 1e-4,
         "evo ATE {evo_ate} vs ours {}",
