@@ -9,7 +9,7 @@
 //! predicted position; the maximal clique of the rigidity-consistency graph
 //! ([`clique`]); Horn's absolute orientation on the clique; Gauss-Newton
 //! refinement of the bidirectional reprojection error, outlier removal,
-//! refinement again ([`refine`]). Motion is estimated against a key frame,
+//! refinement again ([`mod@refine`]). Motion is estimated against a key frame,
 //! which is replaced when fewer than `keyframe_inliers` inliers remain.
 //!
 //! Frames: camera x right, y down, z forward; the output is
