@@ -221,6 +221,9 @@ pub struct OdometryArgs {
     /// Print each frame's tracking health to stderr.
     #[arg(long)]
     trace: bool,
+    /// Refine each motion photometrically at 1/4 scale (see the README for its measured effect).
+    #[arg(long)]
+    photometric: bool,
     /// Initialise in this building's frame (Section 3.1: floor plane, gravity, magnetometer); needs --from.
     #[arg(long, requires = "from")]
     building: Option<String>,
@@ -560,7 +563,10 @@ fn odometry(a: OdometryArgs) -> Result<()> {
     let k = sequence_intrinsics(a.intrinsics.as_deref(), &seq)?;
     let depth_scale = seq.camera.map(|c| c.depth_scale).unwrap_or(5000.0);
     let use_gyro = !a.no_gyro && !seq.gyroscope.is_empty();
-    let cfg = OdometryConfig::default();
+    let cfg = OdometryConfig {
+        photometric: a.photometric,
+        ..OdometryConfig::default()
+    };
     let mut vo = VisualOdometry::new(cfg, k);
     let mut init_report = serde_json::Value::Null;
     if let (Some(b), Some(from)) = (&a.building, &a.from) {

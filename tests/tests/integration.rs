@@ -239,7 +239,7 @@ fn recorded_walk_is_a_valid_tum_sequence_that_evo_loads() {
     assert!(peak_rate >= 150.0, "peak head rate {peak_rate} deg/s");
 
     // The odometry tracks the whole walk (gyro prior on) with little drift.
-    let run = run_odometry(out, None);
+    let run = run_odometry(out, None, false);
     assert_eq!(
         run.lost, 0,
         "no lost frames at 1 m/s with head sway and fast glances"
@@ -265,13 +265,20 @@ fn recorded_walk_is_a_valid_tum_sequence_that_evo_loads() {
 fn run_odometry(
     dir: &Path,
     intrinsics: Option<wayfinder_edge::camera::Intrinsics>,
+    photometric: bool,
 ) -> wayfinder_edge::replay::OdometryRun {
     use wayfinder_edge::odometry::{OdometryConfig, VisualOdometry};
     let seq = tum::Sequence::open(dir).expect("sequence");
     let k = intrinsics
         .or(seq.camera.map(|c| c.intrinsics()))
         .unwrap_or(wayfinder_edge::camera::Intrinsics::FR1);
-    let mut vo = VisualOdometry::new(OdometryConfig::default(), k);
+    let mut vo = VisualOdometry::new(
+        OdometryConfig {
+            photometric,
+            ..OdometryConfig::default()
+        },
+        k,
+    );
     let use_gyro = !seq.gyroscope.is_empty();
     wayfinder_edge::replay::odometry(&seq, &k, 5000.0, &mut vo, use_gyro, &mut |_, _| {})
         .expect("frames decode")
@@ -286,7 +293,7 @@ fn odometry_on_the_tum_excerpt_matches_libfovis() {
     // headroom, tighter than the no-motion baseline (0.063 m/s, 35 deg/s)
     // by far, and to be tightened as the odometry improves (issue 3 notes).
     let dir = tum_rpy();
-    let run = run_odometry(&dir, None);
+    let run = run_odometry(&dir, None, false);
     assert_eq!(run.lost, 0, "no lost frames");
     let gt = tum::read_trajectory(&dir.join("groundtruth.txt")).expect("gt");
     let ate = wayfinder_edge::evaluation::absolute_trajectory_error(&gt, &run.poses).expect("ate");
@@ -300,6 +307,25 @@ fn odometry_on_the_tum_excerpt_matches_libfovis() {
     assert!(
         rpe.rotation_rmse_deg <= 2.0,
         "RPE {:.3} deg/s",
+        rpe.rotation_rmse_deg
+    );
+
+    // With the photometric refinement (off by default: slower, and worse
+    // on the simulated walks) it is at least as good as libfovis on all
+    // three figures: ours 22.8 mm, 0.0302 m/s, 1.705 deg/s.
+    let run = run_odometry(&dir, None, true);
+    assert_eq!(run.lost, 0, "no lost frames with photometric refinement");
+    let ate = wayfinder_edge::evaluation::absolute_trajectory_error(&gt, &run.poses).expect("ate");
+    let rpe = wayfinder_edge::evaluation::relative_pose_error(&gt, &run.poses, 1.0).expect("rpe");
+    assert!(ate.rmse_m <= 0.0233, "photometric ATE {:.4} m", ate.rmse_m);
+    assert!(
+        rpe.translation_rmse_m <= 0.0304,
+        "photometric RPE {:.4} m/s",
+        rpe.translation_rmse_m
+    );
+    assert!(
+        rpe.rotation_rmse_deg <= 1.943,
+        "photometric RPE {:.3} deg/s",
         rpe.rotation_rmse_deg
     );
 }

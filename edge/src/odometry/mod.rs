@@ -23,6 +23,7 @@
 pub mod clique;
 pub mod features;
 pub mod initial_rotation;
+pub mod photometric;
 pub mod refine;
 pub mod subpixel;
 
@@ -62,6 +63,9 @@ pub struct OdometryConfig {
     pub max_matches: usize,
     /// Refine matched positions to sub-pixel accuracy (FOVIS does).
     pub subpixel: bool,
+    /// Refine the motion photometrically after the feature estimate (off:
+    /// better on fr1/rpy, worse on simulated walks, +1.2 ms; README).
+    pub photometric: bool,
 }
 
 impl Default for OdometryConfig {
@@ -77,6 +81,7 @@ impl Default for OdometryConfig {
             keyframe_inliers: 150,
             max_matches: 600,
             subpixel: true,
+            photometric: false,
         }
     }
 }
@@ -168,6 +173,7 @@ pub struct VisualOdometry {
     clique: Vec<usize>,
     inliers: Vec<usize>,
     clique_finder: CliqueFinder,
+    photometric: photometric::PhotometricTemplate,
 }
 
 /// Largest plausible head motion between two frames at 30 Hz: 0.3 m (9 m/s)
@@ -178,6 +184,9 @@ const MAX_STEP_RAD: f64 = 0.6;
 /// Fraction of the last velocity's translation kept per lost frame when
 /// dead-reckoning on the gyroscope.
 const LOST_VELOCITY_DECAY: f64 = 0.7;
+
+/// Pyramid level of the photometric refinement.
+const PHOTOMETRIC_LEVEL: usize = 2;
 
 /// Side of the matching grid's cells, level-0 pixels.
 const GRID_CELL_PX: usize = 16;
@@ -223,6 +232,11 @@ impl VisualOdometry {
             clique: Vec::with_capacity(4096),
             inliers: Vec::with_capacity(4096),
             clique_finder: CliqueFinder::with_capacity(config.max_matches),
+            photometric: photometric::PhotometricTemplate::new(
+                intrinsics,
+                PHOTOMETRIC_LEVEL,
+                w * h,
+            ),
         }
     }
 
@@ -264,7 +278,7 @@ impl VisualOdometry {
         if !self.has_reference {
             self.template
                 .set_reference(&self.current.pyramid.levels[PYRAMID_LEVELS - 1]);
-            self.make_current_the_reference();
+            self.make_current_the_reference(depth, depth_scale);
             times.total_ms = ms(t0, Instant::now());
             let state = if features >= self.config.min_inliers {
                 TrackingState::Ok
@@ -346,7 +360,13 @@ impl VisualOdometry {
         let t5 = Instant::now();
         times.clique_ms = ms(t4, t5);
 
-        let estimate = self.estimate_motion();
+        let mut estimate = self.estimate_motion();
+        if self.config.photometric {
+            if let Some((m, _)) = estimate.as_mut() {
+                self.photometric
+                    .refine(&self.current.pyramid.levels[PHOTOMETRIC_LEVEL], m, 6);
+            }
+        }
         let t6 = Instant::now();
         times.refine_ms = ms(t5, t6);
 
@@ -362,7 +382,7 @@ impl VisualOdometry {
                 };
                 let new_keyframe = inliers < self.config.keyframe_inliers;
                 if new_keyframe {
-                    self.make_current_the_reference();
+                    self.make_current_the_reference(depth, depth_scale);
                 } else {
                     self.prev_from_ref = cur_from_ref;
                 }
@@ -393,7 +413,7 @@ impl VisualOdometry {
                 // good frame matches against it.
                 let new_keyframe = features >= 2 * self.config.min_inliers;
                 if new_keyframe {
-                    self.make_current_the_reference();
+                    self.make_current_the_reference(depth, depth_scale);
                 }
                 Health {
                     state: TrackingState::Lost,
@@ -413,8 +433,17 @@ impl VisualOdometry {
         }
     }
 
-    fn make_current_the_reference(&mut self) {
+    fn make_current_the_reference(&mut self, depth: &[u16], depth_scale: f64) {
         std::mem::swap(&mut self.reference, &mut self.current);
+        if self.config.photometric {
+            let w0 = self.intrinsics.width as usize;
+            let s = 1usize << PHOTOMETRIC_LEVEL;
+            let scale = depth_scale as f32;
+            self.photometric
+                .set_reference(&self.reference.pyramid.levels[PHOTOMETRIC_LEVEL], |x, y| {
+                    depth[y * s * w0 + x * s] as f32 / scale
+                });
+        }
         self.world_from_reference = self.world_from_camera;
         self.prev_from_ref = Isometry3::identity();
     }
