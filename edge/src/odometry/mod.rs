@@ -361,11 +361,11 @@ impl VisualOdometry {
         times.clique_ms = ms(t4, t5);
 
         let mut estimate = self.estimate_motion();
-        if self.config.photometric {
-            if let Some((m, _)) = estimate.as_mut() {
-                self.photometric
-                    .refine(&self.current.pyramid.levels[PHOTOMETRIC_LEVEL], m, 6);
-            }
+        if self.config.photometric
+            && let Some((m, _)) = estimate.as_mut()
+        {
+            self.photometric
+                .refine(&self.current.pyramid.levels[PHOTOMETRIC_LEVEL], m, 6);
         }
         let t6 = Instant::now();
         times.refine_ms = ms(t5, t6);

@@ -171,16 +171,38 @@ mod tests {
 
     #[test]
     fn recovers_a_small_known_motion_between_rendered_frames() {
-        let building = wayfinder_api::samples::load("office").expect("sample").expect("valid");
+        let building = wayfinder_api::samples::load("office")
+            .expect("sample")
+            .expect("valid");
         let level = LevelScene::new(&building.levels[0]);
         let k = Intrinsics::simulated_fr1();
         let mut renderer = Renderer::new(&level, k);
-        let reference_pose = world_from_camera(Vector3::new(3.0, 10.0, 1.6), 0.1, 15f64.to_radians(), 0.0);
-        let motion = Isometry3::new(Vector3::new(0.01, -0.005, 0.02), Vector3::new(0.004, -0.008, 0.003));
+        let reference_pose =
+            world_from_camera(Vector3::new(3.0, 10.0, 1.6), 0.1, 15f64.to_radians(), 0.0);
+        let motion = Isometry3::new(
+            Vector3::new(0.01, -0.005, 0.02),
+            Vector3::new(0.004, -0.008, 0.003),
+        );
         let current_pose = reference_pose * motion.inverse();
         let (mut a, mut b) = (RgbdFrame::new(&k), RgbdFrame::new(&k));
-        renderer.render_into(&reference_pose, &RenderSettings { seed: 1, frame: 0, noisy: false }, &mut a);
-        renderer.render_into(&current_pose, &RenderSettings { seed: 1, frame: 1, noisy: false }, &mut b);
+        renderer.render_into(
+            &reference_pose,
+            &RenderSettings {
+                seed: 1,
+                frame: 0,
+                noisy: false,
+            },
+            &mut a,
+        );
+        renderer.render_into(
+            &current_pose,
+            &RenderSettings {
+                seed: 1,
+                frame: 1,
+                noisy: false,
+            },
+            &mut b,
+        );
         let pyramid = |f: &RgbdFrame| {
             let mut g = Gray::new(640, 480);
             gray_from_rgb_into(&f.rgb, &mut g);
@@ -190,11 +212,16 @@ mod tests {
         };
         let (pa, pb) = (pyramid(&a), pyramid(&b));
         let mut t = PhotometricTemplate::new(k, 2, 640 * 480);
-        t.set_reference(&pa.levels[2], |x, y| a.depth[4 * y * 640 + 4 * x] as f32 / 5000.0);
+        t.set_reference(&pa.levels[2], |x, y| {
+            a.depth[4 * y * 640 + 4 * x] as f32 / 5000.0
+        });
         let mut m = Isometry3::identity();
         assert!(t.refine(&pb.levels[2], &mut m, 30));
         let dt = (m.translation.vector - motion.translation.vector).norm();
         let dr = m.rotation.angle_to(&motion.rotation).to_degrees();
-        assert!(dt < 0.005 && dr < 0.1, "translation error {dt} m, rotation error {dr} deg");
+        assert!(
+            dt < 0.005 && dr < 0.1,
+            "translation error {dt} m, rotation error {dr} deg"
+        );
     }
 }
