@@ -8,7 +8,7 @@
 //!
 //! Frames: camera x right, y down, z forward; pixels of the chosen level.
 
-use nalgebra::{Isometry3, Matrix6, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Isometry3, Matrix6, Vector3, Vector6};
 
 use crate::vision::image::Gray;
 
@@ -145,12 +145,7 @@ impl PhotometricTemplate {
                 return false;
             }
             // Inverse compositional: M <- M exp(delta)^-1.
-            let step = Isometry3::from_parts(
-                Translation3::from(Vector3::new(delta[0], delta[1], delta[2])),
-                UnitQuaternion::from_rotation_matrix(&Rotation3::new(Vector3::new(
-                    delta[3], delta[4], delta[5],
-                ))),
-            );
+            let step = super::refine::motion_step(&delta);
             est *= step.inverse();
             if delta.norm() < 1e-6 {
                 break;

@@ -78,6 +78,18 @@ pub fn reprojection_errors(m: &Isometry3<f64>, c: &Correspondence, cam: &Pinhole
     (fwd, bwd)
 }
 
+/// The rigid motion of a small update `delta = (v, omega)`: translation v,
+/// rotation exp(omega) (the first-order SE(3) exponential the Gauss-Newton
+/// steps use).
+pub fn motion_step(delta: &Vector6<f64>) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(delta[0], delta[1], delta[2]),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::new(Vector3::new(
+            delta[3], delta[4], delta[5],
+        ))),
+    )
+}
+
 /// Huber weight of a residual of `r` pixels (1 px knee): inliers with a bad
 /// match pull less.
 #[inline]
@@ -138,13 +150,7 @@ pub fn refine(
         if !delta.iter().all(|v| v.is_finite()) {
             return false;
         }
-        let v = Vector3::new(delta[0], delta[1], delta[2]);
-        let w = Vector3::new(delta[3], delta[4], delta[5]);
-        let step = Isometry3::from_parts(
-            Translation3::from(v),
-            UnitQuaternion::from_rotation_matrix(&Rotation3::new(w)),
-        );
-        *m = step * *m;
+        *m = motion_step(&delta) * *m;
         if delta.norm() < 1e-7 {
             break;
         }
