@@ -93,6 +93,8 @@ pub struct FeatureDetector {
     gray: Gray,
     scores: Vec<u16>,
     corners: Vec<Corner>,
+    bucket_scratch: Vec<Corner>,
+    bucket_counts: Vec<u32>,
     /// Undistorted normalised coordinates of every level-0 pixel (corners
     /// sit on integer pixels), built once: undistortion is iterative.
     undistorted: Vec<[f32; 2]>,
@@ -111,6 +113,8 @@ impl FeatureDetector {
             gray: Gray::new(w, h),
             scores: Vec::with_capacity(w * h),
             corners: Vec::with_capacity(w * h / 16),
+            bucket_scratch: Vec::with_capacity(w * h / 16),
+            bucket_counts: Vec::with_capacity(1024),
             undistorted: (0..w * h)
                 .map(|i| {
                     let (x, y) = intrinsics.undistort_pixel((i % w) as f64, (i / w) as f64);
@@ -152,7 +156,10 @@ impl FeatureDetector {
                 fast::adapt_threshold(self.thresholds[level], self.corners.len(), target, 5, 80);
             fast::bucket(
                 &mut self.corners,
+                &mut self.bucket_scratch,
+                &mut self.bucket_counts,
                 img.width,
+                img.height,
                 (self.config.bucket_px >> level).max(8),
                 self.config.per_bucket,
             );

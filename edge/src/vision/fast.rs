@@ -196,32 +196,63 @@ pub fn detect_into(
 /// Widest image row the detector handles (stack buffers), pixels.
 const MAX_ROW: usize = 2048;
 
-/// Keeps the `per_bucket` strongest corners of each `bucket_px` square cell.
-/// Sorts `corners` in place (no allocation) and truncates it.
-pub fn bucket(corners: &mut Vec<Corner>, width: usize, bucket_px: usize, per_bucket: usize) {
-    let cols = width.div_ceil(bucket_px) as u64;
-    // One u64 key per corner: bucket, then score (descending), then
-    // position, so the sort compares plain integers.
-    let key = |c: &Corner| {
-        let b = (c.y as u64 / bucket_px as u64) * cols + c.x as u64 / bucket_px as u64;
-        (b << 48) | ((u16::MAX - c.score) as u64) << 32 | (c.y as u64) << 16 | c.x as u64
+/// Keeps the `per_bucket` strongest corners of each `bucket_px` square cell,
+/// in bucket order (row-major), strongest first within a bucket, ties by
+/// position. A counting sort scatters the corners into buckets (`scratch`
+/// and `counts` are reused buffers), then each bucket keeps its best with a
+/// partial selection and sorts only those.
+pub fn bucket(
+    corners: &mut Vec<Corner>,
+    scratch: &mut Vec<Corner>,
+    counts: &mut Vec<u32>,
+    width: usize,
+    height: usize,
+    bucket_px: usize,
+    per_bucket: usize,
+) {
+    let cols = width.div_ceil(bucket_px);
+    let rows = height.div_ceil(bucket_px);
+    let bucket_of = |c: &Corner| {
+        (c.y as usize / bucket_px).min(rows - 1) * cols + (c.x as usize / bucket_px).min(cols - 1)
     };
-    corners.sort_unstable_by_key(key);
-    let mut kept = 0;
-    let mut i = 0;
-    while i < corners.len() {
-        let b = key(&corners[i]) >> 48;
-        let mut j = i;
-        while j < corners.len() && key(&corners[j]) >> 48 == b {
-            if j - i < per_bucket {
-                corners[kept] = corners[j];
-                kept += 1;
-            }
-            j += 1;
-        }
-        i = j;
+    counts.clear();
+    counts.resize(cols * rows + 1, 0);
+    for c in corners.iter() {
+        counts[bucket_of(c) + 1] += 1;
     }
-    corners.truncate(kept);
+    for i in 1..counts.len() {
+        counts[i] += counts[i - 1];
+    }
+    scratch.clear();
+    scratch.resize(
+        corners.len(),
+        Corner {
+            x: 0,
+            y: 0,
+            score: 0,
+        },
+    );
+    // Scatter: counts[b] starts at bucket b's first slot and advances to its
+    // end, which is where bucket b + 1 starts.
+    for c in corners.iter() {
+        let b = bucket_of(c);
+        scratch[counts[b] as usize] = *c;
+        counts[b] += 1;
+    }
+    let order = |a: &Corner, b: &Corner| b.score.cmp(&a.score).then((a.y, a.x).cmp(&(b.y, b.x)));
+    corners.clear();
+    let mut start = 0usize;
+    for b in 0..cols * rows {
+        let end = counts[b] as usize;
+        let slice = &mut scratch[start..end];
+        if slice.len() > per_bucket {
+            slice.select_nth_unstable_by(per_bucket - 1, order);
+        }
+        let kept = slice.len().min(per_bucket);
+        slice[..kept].sort_unstable_by(order);
+        corners.extend_from_slice(&slice[..kept]);
+        start = end;
+    }
 }
 
 /// Adjusts a FAST threshold toward a target corner count (FOVIS-style
@@ -323,7 +354,8 @@ mod tests {
             y: 5,
             score: 1,
         });
-        bucket(&mut c, 160, 80, 3);
+        let (mut scratch, mut counts) = (Vec::new(), Vec::new());
+        bucket(&mut c, &mut scratch, &mut counts, 160, 80, 80, 3);
         assert_eq!(c.len(), 4);
         assert_eq!(
             c.iter().map(|k| k.score).collect::<Vec<_>>(),
