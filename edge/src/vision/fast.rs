@@ -242,8 +242,8 @@ pub fn bucket(
     let order = |a: &Corner, b: &Corner| b.score.cmp(&a.score).then((a.y, a.x).cmp(&(b.y, b.x)));
     corners.clear();
     let mut start = 0usize;
-    for b in 0..cols * rows {
-        let end = counts[b] as usize;
+    for &end in &counts[..cols * rows] {
+        let end = end as usize;
         let slice = &mut scratch[start..end];
         if slice.len() > per_bucket {
             slice.select_nth_unstable_by(per_bucket - 1, order);
