@@ -32,7 +32,7 @@ fn frames() -> (Intrinsics, Frames) {
     let frames = seq.frames[..8]
         .iter()
         .map(|p| {
-            let (rgb, depth) = wayfinder_edge::cli::load_rgbd(&seq, p, &k).expect("decodes");
+            let (rgb, depth) = wayfinder_edge::replay::load_rgbd(&seq, p, &k).expect("decodes");
             (rgb.into_raw(), depth)
         })
         .collect();

@@ -10,10 +10,10 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::Vector2;
 use wayfinder_api::samples;
 use wayfinder_edge::camera::Intrinsics;
-use wayfinder_edge::cli::bench_poses;
 use wayfinder_edge::sim::ground_truth::{
     BODY_BAND_M, BODY_RADIUS_M, OccupancyGrid, shortest_free_path,
 };
+use wayfinder_edge::sim::recording::walk_poses;
 use wayfinder_edge::sim::render::{RenderSettings, Renderer, RgbdFrame};
 use wayfinder_edge::sim::scene::LevelScene;
 
@@ -21,7 +21,7 @@ fn render(c: &mut Criterion) {
     let building = samples::load("office").expect("sample").expect("valid");
     let level = LevelScene::new(&building.levels[0]);
     let k = Intrinsics::simulated_fr1();
-    let poses = bench_poses(&building, &level, 64).expect("poses");
+    let poses = walk_poses(&building, &level, 64).expect("poses");
     let mut renderer = Renderer::new(&level, k);
     let mut frame = RgbdFrame::new(&k);
     let mut group = c.benchmark_group("render");

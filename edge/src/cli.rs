@@ -544,17 +544,20 @@ fn sequence_intrinsics(flag: Option<&str>, seq: &tum::Sequence) -> Result<Intrin
     })
 }
 
-pub use crate::replay::load_rgbd;
+/// The `f` quantile (nearest rank) of sorted values; 0 if there are none.
+fn quantile_sorted(sorted: &[f64], f: f64) -> f64 {
+    if sorted.is_empty() {
+        0.0
+    } else {
+        sorted[((sorted.len() - 1) as f64 * f).round() as usize]
+    }
+}
 
 /// Median and 99th percentile of a sample.
 fn quantiles(values: &[f64]) -> (f64, f64) {
     let mut v = values.to_vec();
     v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        return (0.0, 0.0);
-    }
-    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
-    (q(0.5), q(0.99))
+    (quantile_sorted(&v, 0.5), quantile_sorted(&v, 0.99))
 }
 
 fn odometry(a: OdometryArgs) -> Result<()> {
@@ -689,7 +692,7 @@ fn initialise_sequence(
     let (accel, mag) = (window(&seq.accelerometer), window(&seq.magnetometer));
     let mut last = None;
     for (i, pair) in seq.frames.iter().take(30).enumerate() {
-        let (_, depth) = load_rgbd(seq, pair, k)?;
+        let (_, depth) = crate::replay::load_rgbd(seq, pair, k)?;
         let input = InitInput {
             depth: &depth,
             depth_scale,
@@ -756,7 +759,7 @@ fn bench(a: BenchArgs) -> Result<()> {
     let k = Intrinsics::simulated_fr1();
     let mut renderer = Renderer::new(&level, k);
     let mut frame = RgbdFrame::new(&k);
-    let poses = bench_poses(&building, &level, a.frames)?;
+    let poses = recording::walk_poses(&building, &level, a.frames)?;
     // Warm-up.
     for p in poses.iter().take(10) {
         renderer.render_into(
@@ -784,7 +787,7 @@ fn bench(a: BenchArgs) -> Result<()> {
         ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
     ms.sort_by(f64::total_cmp);
-    let q = |f: f64| ms[((ms.len() - 1) as f64 * f).round() as usize];
+    let q = |f: f64| quantile_sorted(&ms, f);
     println!(
         "render 640x480 RGB-D, {} ({} faces), {} frames: median {:.2} ms, p90 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
         building.name,
@@ -796,60 +799,6 @@ fn bench(a: BenchArgs) -> Result<()> {
         q(1.0)
     );
     Ok(())
-}
-
-/// Camera poses along the first POI-to-POI walk of a building, spaced evenly.
-pub fn bench_poses(
-    building: &Building,
-    level: &LevelScene,
-    n: usize,
-) -> Result<Vec<nalgebra::Isometry3<f64>>> {
-    let pois: Vec<_> = building
-        .pois
-        .iter()
-        .filter(|p| p.level == level.level)
-        .collect();
-    if pois.len() < 2 {
-        bail!(
-            "{} needs two POIs on level {} to walk between",
-            building.name,
-            level.level
-        );
-    }
-    let (a, b) = (
-        Vector2::from(pois[0].at),
-        Vector2::from(pois[pois.len() - 1].at),
-    );
-    let path = ground_truth::shortest_free_path(level, a, b, BODY_RADIUS_M)?;
-    let mount = Mount::default();
-    let mut poses = Vec::with_capacity(n);
-    for i in 0..n {
-        let d = path.length_m * i as f64 / n.max(2) as f64;
-        let (p, heading) = point_along(&path.points, d);
-        let sway = 5f64.to_radians() * (i as f64 * 0.1).sin();
-        poses.push(world_from_camera(
-            Vector3::new(p.x, p.y, mount.height_m),
-            heading + sway,
-            mount.pitch_down_rad,
-            0.0,
-        ));
-    }
-    Ok(poses)
-}
-
-/// The point `d` metres along a polyline and the heading of its segment.
-fn point_along(points: &[Vector2<f64>], mut d: f64) -> (Vector2<f64>, f64) {
-    for w in points.windows(2) {
-        let seg = w[1] - w[0];
-        let len = seg.norm();
-        if d <= len && len > 0.0 {
-            return (w[0] + seg * (d / len), seg.y.atan2(seg.x));
-        }
-        d -= len;
-    }
-    let n = points.len();
-    let seg = points[n - 1] - points[n - 2];
-    (points[n - 1], seg.y.atan2(seg.x))
 }
 
 /// A depth image for people: near bright, far dark, no data black.

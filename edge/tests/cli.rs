@@ -13,7 +13,7 @@ use std::process::Command;
 use nalgebra::Vector3;
 use wayfinder_api::samples;
 use wayfinder_edge::camera::{Intrinsics, Mount, world_from_camera};
-use wayfinder_edge::cli::bench_poses;
+use wayfinder_edge::sim::recording::walk_poses;
 use wayfinder_edge::sim::render::{RenderSettings, Renderer, RgbdFrame};
 use wayfinder_edge::sim::scene::LevelScene;
 use wayfinder_edge::tum;
@@ -56,7 +56,7 @@ fn rendering_allocates_nothing_per_frame_after_warm_up() {
     let building = samples::load("office").expect("sample").expect("valid");
     let level = LevelScene::new(&building.levels[0]);
     let k = Intrinsics::simulated_fr1();
-    let poses = bench_poses(&building, &level, 40).expect("poses");
+    let poses = walk_poses(&building, &level, 40).expect("poses");
     let mut renderer = Renderer::new(&level, k);
     let mut frame = RgbdFrame::new(&k);
     for p in poses.iter().take(5) {
@@ -291,7 +291,7 @@ fn odometry_allocates_nothing_per_frame_after_warm_up() {
     let level = LevelScene::new(&building.levels[0]);
     let k = Intrinsics::simulated_fr1();
     // A slow walk: poses 2 cm apart along the bench path.
-    let poses = bench_poses(&building, &level, 1800).expect("poses");
+    let poses = walk_poses(&building, &level, 1800).expect("poses");
     let mut renderer = Renderer::new(&level, k);
     let frames: Vec<RgbdFrame> = poses[..60]
         .iter()

@@ -125,6 +125,38 @@ fn evo_available() -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
+/// Runs a Python `script` using evo with `args` and returns the numbers it
+/// prints; `None` (said loudly) when evo is not installed and CI does not
+/// require it (`WAYFINDER_REQUIRE_EVO`).
+fn run_evo(what: &str, script: &str, args: &[&Path]) -> Option<Vec<f64>> {
+    if !evo_available() {
+        assert!(
+            std::env::var_os("WAYFINDER_REQUIRE_EVO").is_none(),
+            "WAYFINDER_REQUIRE_EVO is set but python3 cannot import evo"
+        );
+        eprintln!(
+            "\n*** SKIPPED {what}: python3 cannot import evo (pip install evo; CI sets WAYFINDER_REQUIRE_EVO=1) ***\n"
+        );
+        return None;
+    }
+    let out = Command::new("python3")
+        .args(["-c", script])
+        .args(args)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "{what}: evo failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Some(
+        String::from_utf8_lossy(&out.stdout)
+            .split_whitespace()
+            .map(|v| v.parse().expect("a number"))
+            .collect(),
+    )
+}
+
 #[test]
 fn recorded_walk_is_a_valid_tum_sequence_that_evo_loads() {
     // A short walk in the sample office, among the cubicles.
@@ -331,31 +363,11 @@ fn odometry_on_the_tum_excerpt_matches_libfovis() {
 }
 
 fn check_with_evo(groundtruth: &Path, poses: usize, walked_m: f64) {
-    if !evo_available() {
-        assert!(
-            std::env::var_os("WAYFINDER_REQUIRE_EVO").is_none(),
-            "WAYFINDER_REQUIRE_EVO is set but python3 cannot import evo"
-        );
-        eprintln!(
-            "\n*** SKIPPED the evo check: python3 cannot import evo (pip install evo; CI sets WAYFINDER_REQUIRE_EVO=1) ***\n"
-        );
-        return;
-    }
     let script = "import sys\nfrom evo.tools import file_interface\nt = file_interface.read_tum_trajectory_file(sys.argv[1])\nprint(t.num_poses, t.path_length)\n";
-    let out = Command::new("python3")
-        .args(["-c", script])
-        .arg(groundtruth)
-        .output()
-        .expect("python3 runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "evo rejected the file: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let mut parts = stdout.split_whitespace();
-    let n: usize = parts.next().expect("count").parse().expect("integer");
-    let length: f64 = parts.next().expect("length").parse().expect("float");
+    let Some(values) = run_evo("the evo check of the recording", script, &[groundtruth]) else {
+        return;
+    };
+    let (n, length) = (values[0] as usize, values[1]);
     assert_eq!(n, poses, "evo reads every pose");
     // evo's length is 3D (step bob included): a little over the floor distance.
     assert!(
@@ -412,14 +424,6 @@ fn evaluation_reproduces_the_reference_libfovis_scores() {
     );
 
     // Cross-check the ATE with evo's evo_ape (Horn/Umeyama alignment, no scale).
-    if !evo_available() {
-        assert!(
-            std::env::var_os("WAYFINDER_REQUIRE_EVO").is_none(),
-            "WAYFINDER_REQUIRE_EVO is set but python3 cannot import evo"
-        );
-        eprintln!("\n*** SKIPPED the evo ATE cross-check: python3 cannot import evo ***\n");
-        return;
-    }
     let script = "import sys\nfrom evo.tools import file_interface\nfrom evo.core import sync, metrics\n\
 gt = file_interface.read_tum_trajectory_file(sys.argv[1])\nest = file_interface.read_tum_trajectory_file(sys.argv[2])\n\
 gt, est = sync.associate_trajectories(gt, est, max_diff=0.02)\nest.align(gt, correct_scale=False)\n\
@@ -428,21 +432,17 @@ from evo.core.units import Unit\n\
 for rel in (metrics.PoseRelation.translation_part, metrics.PoseRelation.rotation_angle_deg): \
 rpe = metrics.RPE(rel, delta=1, delta_unit=Unit.frames, all_pairs=False); rpe.process_data((gt, est)); \
 print(rpe.get_statistic(metrics.StatisticsType.rmse))\n";
-    let out = Command::new("python3")
-        .args(["-c", script])
-        .arg(dir.join("groundtruth.txt"))
-        .arg(dir.join("reference_fovis_traj.txt"))
-        .output()
-        .expect("python3 runs");
-    assert!(
-        out.status.success(),
-        "evo failed: {}",
-        String::from_utf8_lossy(&out.stderr)
+    let (gt_file, est_file) = (
+        dir.join("groundtruth.txt"),
+        dir.join("reference_fovis_traj.txt"),
     );
-    let values: Vec<f64> = String::from_utf8_lossy(&out.stdout)
-        .split_whitespace()
-        .map(|v| v.parse().expect("a number"))
-        .collect();
+    let Some(values) = run_evo(
+        "the evo cross-check of ATE and RPE",
+        script,
+        &[&gt_file, &est_file],
+    ) else {
+        return;
+    };
     let evo_ate = values[0];
     // RPE over one frame: evo pairs consecutive poses (99 pairs), ours the
     // pose nearest 1/30 s later without the final pair (98): within 2 %.

@@ -45,8 +45,27 @@ impl CliqueFinder {
         threshold_m: f64,
         out: &mut Vec<usize>,
     ) {
+        self.find_pairs(a.iter().zip(b), threshold_m, out);
+    }
+
+    /// As [`Self::find`], for matches given as pairs of points (reference,
+    /// current), read once into the finder's own single-precision buffers.
+    pub fn find_pairs<'a>(
+        &mut self,
+        pairs: impl Iterator<Item = (&'a Vector3<f64>, &'a Vector3<f64>)>,
+        threshold_m: f64,
+        out: &mut Vec<usize>,
+    ) {
         out.clear();
-        let n = a.len();
+        for axis in self.soa.iter_mut() {
+            axis.clear();
+        }
+        for (p, q) in pairs {
+            for (axis, v) in self.soa.iter_mut().zip([p.x, p.y, p.z, q.x, q.y, q.z]) {
+                axis.push(v as f32);
+            }
+        }
+        let n = self.soa[0].len();
         if n == 0 {
             return;
         }
@@ -60,14 +79,6 @@ impl CliqueFinder {
         // each match, a vectorised pass over all others gives a row of 0/1
         // flags, packed eight at a time into the adjacency bits (a multiply
         // gathers the low bit of eight bytes). Full rows: no mirroring.
-        for axis in self.soa.iter_mut() {
-            axis.clear();
-        }
-        for (p, q) in a.iter().zip(b) {
-            for (axis, v) in self.soa.iter_mut().zip([p.x, p.y, p.z, q.x, q.y, q.z]) {
-                axis.push(v as f32);
-            }
-        }
         let t = threshold_m as f32;
         self.flags.clear();
         self.flags.resize(words * 64, 0);

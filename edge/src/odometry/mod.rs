@@ -168,8 +168,6 @@ pub struct VisualOdometry {
     best_for_cur: Vec<(u32, u32)>,
     matches: Vec<(u32, u32, u32)>,
     corr: Vec<Correspondence>,
-    points_ref: Vec<Vector3<f64>>,
-    points_cur: Vec<Vector3<f64>>,
     clique: Vec<usize>,
     inliers: Vec<usize>,
     clique_finder: CliqueFinder,
@@ -227,8 +225,6 @@ impl VisualOdometry {
             best_for_cur: Vec::with_capacity(4096),
             matches: Vec::with_capacity(4096),
             corr: Vec::with_capacity(4096),
-            points_ref: Vec::with_capacity(4096),
-            points_cur: Vec::with_capacity(4096),
             clique: Vec::with_capacity(4096),
             inliers: Vec::with_capacity(4096),
             clique_finder: CliqueFinder::with_capacity(config.max_matches),
@@ -331,16 +327,12 @@ impl VisualOdometry {
         times.matching_ms = ms(t3, t4);
         let matches = self.matches.len();
 
-        self.points_ref.clear();
-        self.points_cur.clear();
         self.corr.clear();
         for &(i, j, _) in &self.matches {
             let (a, b) = (
                 &self.reference.features[i as usize],
                 &self.current.features[j as usize],
             );
-            self.points_ref.push(a.point);
-            self.points_cur.push(b.point);
             self.corr.push(Correspondence {
                 ref_point: a.point,
                 cur_point: b.point,
@@ -348,9 +340,8 @@ impl VisualOdometry {
                 cur_px: Vector2::new(b.rect[0], b.rect[1]),
             });
         }
-        self.clique_finder.find(
-            &self.points_ref,
-            &self.points_cur,
+        self.clique_finder.find_pairs(
+            self.corr.iter().map(|c| (&c.ref_point, &c.cur_point)),
             self.config.clique_threshold_m,
             &mut self.clique,
         );
@@ -648,7 +639,7 @@ pub fn integrate_gyro(samples: &[(f64, Vector3<f64>)], t0: f64, t1: f64) -> Opti
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cli::bench_poses;
+    use crate::sim::recording::walk_poses;
     use crate::sim::render::{RenderSettings, Renderer, RgbdFrame};
     use crate::sim::scene::LevelScene;
 
@@ -659,7 +650,7 @@ mod tests {
             .expect("valid");
         let level = LevelScene::new(&building.levels[0]);
         let k = Intrinsics::simulated_fr1();
-        let poses = bench_poses(&building, &level, 1800).expect("poses");
+        let poses = walk_poses(&building, &level, 1800).expect("poses");
         let mut renderer = Renderer::new(&level, k);
         let mut vo = VisualOdometry::new(OdometryConfig::default(), k);
         let mut frame = RgbdFrame::new(&k);

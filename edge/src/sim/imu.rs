@@ -110,9 +110,8 @@ pub struct ImuSimulator {
     mag_bias: Vector3<f64>,
     /// Phases of the disturbance field's sinusoids, per axis and term.
     disturbance_phase: [[f64; 2]; 3],
-    /// The last three poses (oldest first) and the time of the middle one.
+    /// The last three poses, oldest first.
     window: [Option<Isometry3<f64>>; 3],
-    middle_t_s: f64,
 }
 
 impl ImuSimulator {
@@ -145,7 +144,6 @@ impl ImuSimulator {
             mag_bias,
             disturbance_phase: phase,
             window: [None; 3],
-            middle_t_s: 0.0,
         }
     }
 
@@ -182,7 +180,6 @@ impl ImuSimulator {
         self.window = [self.window[1], self.window[2], Some(world_from_camera)];
         let dt = 1.0 / self.params.rate_hz;
         let sample_t = t_s - dt;
-        self.middle_t_s = sample_t;
         let [Some(a), Some(b), Some(c)] = self.window else {
             return None;
         };

@@ -22,15 +22,16 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use nalgebra::{Isometry3, Vector2};
+use nalgebra::{Isometry3, Vector2, Vector3};
 use serde::Serialize;
+use wayfinder_api::building::Building;
 
 use super::ground_truth::{BODY_RADIUS_M, FreePath, shortest_free_path};
 use super::imu::{ImuParams, ImuSample, ImuSimulator};
 use super::render::{RenderSettings, Renderer, RgbdFrame};
 use super::scene::LevelScene;
 use super::walker::{PathFollower, Walker, WalkerParams};
-use crate::camera::{CameraInfo, Intrinsics};
+use crate::camera::{CameraInfo, Intrinsics, Mount, world_from_camera};
 use crate::tum;
 
 /// Body simulation rate, Hz.
@@ -124,19 +125,65 @@ pub fn scripted_path(level: &LevelScene, from: Vector2<f64>, to: Vector2<f64>) -
 /// The heading of a path at its start: toward the point half a metre along
 /// it (the first segment alone may be a grid-snapping stub).
 pub fn initial_heading(points: &[Vector2<f64>]) -> f64 {
-    let start = points[0];
-    let mut target = *points.last().expect("non-empty");
-    let mut left = 0.5;
-    for w in points.windows(2) {
-        let len = (w[1] - w[0]).norm();
-        if len >= left {
-            target = w[0] + (w[1] - w[0]) * (left / len);
-            break;
-        }
-        left -= len;
-    }
-    let d = target - start;
+    let d = point_along(points, 0.5).0 - points[0];
     d.y.atan2(d.x)
+}
+
+/// The point `d` metres along a polyline (its end if shorter) and the
+/// heading of the segment there.
+pub fn point_along(points: &[Vector2<f64>], mut d: f64) -> (Vector2<f64>, f64) {
+    for w in points.windows(2) {
+        let seg = w[1] - w[0];
+        let len = seg.norm();
+        if d <= len && len > 0.0 {
+            return (w[0] + seg * (d / len), seg.y.atan2(seg.x));
+        }
+        d -= len;
+    }
+    let n = points.len();
+    let seg = points[n - 1] - points[n.saturating_sub(2)];
+    (points[n - 1], seg.y.atan2(seg.x))
+}
+
+/// `n` camera poses spaced evenly along the free path between the first and
+/// the last POI of a level, with a gentle head sway (no walker dynamics, no
+/// IMU): inputs for benchmarks and per-frame tests.
+pub fn walk_poses(
+    building: &Building,
+    level: &LevelScene,
+    n: usize,
+) -> Result<Vec<Isometry3<f64>>> {
+    let pois: Vec<_> = building
+        .pois
+        .iter()
+        .filter(|p| p.level == level.level)
+        .collect();
+    if pois.len() < 2 {
+        bail!(
+            "{} needs two POIs on level {} to walk between",
+            building.name,
+            level.level
+        );
+    }
+    let (a, b) = (
+        Vector2::from(pois[0].at),
+        Vector2::from(pois[pois.len() - 1].at),
+    );
+    let path = shortest_free_path(level, a, b, BODY_RADIUS_M)?;
+    let mount = Mount::default();
+    Ok((0..n)
+        .map(|i| {
+            let (p, heading) =
+                point_along(&path.points, path.length_m * i as f64 / n.max(2) as f64);
+            let sway = 5f64.to_radians() * (i as f64 * 0.1).sin();
+            world_from_camera(
+                Vector3::new(p.x, p.y, mount.height_m),
+                heading + sway,
+                mount.pitch_down_rad,
+                0.0,
+            )
+        })
+        .collect())
 }
 
 /// A frame on its way to the PNG writers.
@@ -310,12 +357,10 @@ pub fn record_walk(
                 }
             }
         }
-        if tick >= stand_ticks && !reached {
-            reached = walker.step_scripted(level, dt, &mut follower);
-        } else if tick < stand_ticks {
-            walker.step_cued(level, dt);
+        if tick < stand_ticks {
+            walker.step_cued(level, dt); // No cue yet: standing still.
         } else {
-            walker.step_scripted(level, dt, &mut follower);
+            reached |= walker.step_scripted(level, dt, &mut follower);
         }
     }
     drop(job_tx);

@@ -660,19 +660,42 @@ mod tests {
     #[test]
     fn depth_is_limited_to_the_sensor_range() {
         let level = room();
-        // Facing the far west wall region: beyond 4.5 m there is no data.
-        let pose = world_from_camera(Vector3::new(5.5, 3.0, 1.2), std::f64::consts::PI, 0.0, 0.0);
-        let f = render(&level, &pose, true, 0);
         let k = Intrinsics::simulated_fr1();
-        let centre = f.depth_m(k.cx as u32, k.cy as u32);
+        let (cu, cv) = (k.cx.round() as u32, k.cy.round() as u32);
+        let exact = |pose: &Isometry3<f64>, noise: KinectNoise| {
+            let mut r = Renderer::with_noise(&level, k, noise);
+            let mut out = RgbdFrame::new(&k);
+            r.render_into(
+                pose,
+                &RenderSettings {
+                    seed: 1,
+                    frame: 0,
+                    noisy: false,
+                },
+                &mut out,
+            );
+            out.depth_m(cu, cv)
+        };
+        // The wall face at x = 5.925, seen level from x = 1.0: 4.925 m.
+        let far = world_from_camera(Vector3::new(1.0, 3.0, 1.0), 0.0, 0.0, 0.0);
         assert_eq!(
-            centre, None,
-            "the level's west edge is 5.5 m away, no wall: nothing, or beyond range"
+            exact(&far, KinectNoise::default()),
+            None,
+            "beyond 4.5 m: no data"
         );
-        // Right in front of a wall (0.3 m): under the 0.4 m minimum.
-        let pose = world_from_camera(Vector3::new(5.625, 3.0, 1.0), 0.0, 0.0, 0.0);
-        let f = render(&level, &pose, true, 0);
-        assert_eq!(f.depth_m(k.cx as u32, k.cy as u32), None);
+        let wide = KinectNoise {
+            max_depth_m: 6.0,
+            ..KinectNoise::default()
+        };
+        assert!(
+            (exact(&far, wide).expect("within 6 m") - 4.925).abs() < 1e-3,
+            "the range limit is what hid it"
+        );
+        // 0.3 m from the wall: under the 0.4 m minimum; 0.5 m: seen.
+        let near = world_from_camera(Vector3::new(5.625, 3.0, 1.0), 0.0, 0.0, 0.0);
+        assert_eq!(exact(&near, KinectNoise::default()), None);
+        let ok = world_from_camera(Vector3::new(5.425, 3.0, 1.0), 0.0, 0.0, 0.0);
+        assert!((exact(&ok, KinectNoise::default()).expect("0.5 m") - 0.5).abs() < 1e-3);
     }
 
     #[test]
