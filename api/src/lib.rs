@@ -4,6 +4,8 @@
 //! - [`building`]: the building file format `wayfinder-building/1`
 //!   (`shared/spec/building-format.md`), parsed and validated in full.
 //! - [`cue`]: the haptic cues and their vest wire values.
+//! - [`log_odds`]: the global traversability map's cell rule (log-odds,
+//!   clamped fusion, states), shared by wearable and server.
 //! - [`samples`]: the sample buildings shipped with the project.
 //!
 //! Frames and units follow the spec: metres, degrees at the file boundary,
@@ -11,7 +13,9 @@
 
 pub mod building;
 pub mod cue;
+pub mod log_odds;
 pub mod samples;
 
 pub use building::{Building, BuildingError, Level, Poi, PoiKind};
 pub use cue::Cue;
+pub use log_odds::{CellState, FusionRule, LogOdds};

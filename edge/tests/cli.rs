@@ -327,3 +327,104 @@ fn odometry_allocates_nothing_per_frame_after_warm_up() {
     );
     assert_eq!(lost, 0, "tracking held on the slow walk");
 }
+
+#[test]
+fn navigation_pipeline_allocates_nothing_per_frame_after_warm_up() {
+    use wayfinder_edge::navigator::{NavFrame, Navigator, NavigatorConfig};
+    let building = samples::load("office").expect("sample").expect("valid");
+    let level = LevelScene::new(&building.levels[0]);
+    let k = Intrinsics::simulated_fr1();
+    let poses = walk_poses(&building, &level, 1800).expect("poses");
+    let mut renderer = Renderer::new(&level, k);
+    let frames: Vec<RgbdFrame> = poses[..40]
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let mut f = RgbdFrame::new(&k);
+            renderer.render_into(
+                p,
+                &RenderSettings {
+                    seed: 4,
+                    frame: i as u64,
+                    noisy: true,
+                },
+                &mut f,
+            );
+            f
+        })
+        .collect();
+    let goal = building.find_poi("Kitchen").expect("poi").at;
+    let mut nav = Navigator::new(NavigatorConfig::default(), k, level.size_m, poses[0]);
+    nav.set_goal(nalgebra::Vector2::from(goal));
+    let mut t = 0.0;
+    let mut step = |nav: &mut Navigator, f: &RgbdFrame, pose| {
+        t += 1.0 / 30.0;
+        nav.step(&NavFrame {
+            t_s: t,
+            rgb: &f.rgb,
+            depth: &f.depth,
+            depth_scale: 5000.0,
+            gyro_cur_from_prev: None,
+            pose_override: Some(pose),
+        })
+    };
+    // Warm-up: the walk's region is seen once (map tiles, buffers, the
+    // planner's open list).
+    for (f, p) in frames.iter().zip(&poses) {
+        step(&mut nav, f, *p);
+    }
+    let before = allocations();
+    let mut planned = 0;
+    for (f, p) in frames.iter().zip(&poses) {
+        planned += step(&mut nav, f, *p).path_cost_m.is_some() as usize;
+    }
+    assert_eq!(
+        allocations() - before,
+        0,
+        "allocations over 40 pipeline frames"
+    );
+    assert_eq!(planned, 40, "a path to the kitchen on every frame");
+}
+
+#[test]
+fn plan_prints_the_d_star_lite_path_of_an_ascii_grid() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let grid = dir.path().join("grid.txt");
+    std::fs::write(&grid, "....G\n.###.\n.#...\nS#...\n").expect("write");
+    let (ok, stdout, stderr) = run(&["plan", "--grid", grid.to_str().expect("utf-8")]);
+    assert!(ok, "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).expect("json");
+    // Up the left column (3), then along the top row (4): 7 straight steps;
+    // no diagonal fits past the wall's corners.
+    assert_eq!(v["cost"].as_f64(), Some(7.0));
+    let path: Vec<(i64, i64)> = v["path"]
+        .as_array()
+        .expect("array")
+        .iter()
+        .map(|c| (c[0].as_i64().expect("x"), c[1].as_i64().expect("y")))
+        .collect();
+    assert_eq!(path.first(), Some(&(0, 0)));
+    assert_eq!(path.last(), Some(&(4, 3)));
+    assert_eq!(path.len(), 8);
+    std::fs::write(&grid, "S#G\n").expect("write");
+    let (ok, stdout, _) = run(&["plan", "--grid", grid.to_str().expect("utf-8")]);
+    assert!(ok);
+    assert_eq!(stdout.trim(), r#"{"cost":null,"path":[]}"#);
+    std::fs::write(&grid, "S.\n.x\n").expect("write");
+    assert_one_line_error(
+        &["plan", "--grid", grid.to_str().expect("utf-8")],
+        "line 2, column 2: unexpected 'x'",
+    );
+    assert_one_line_error(
+        &[
+            "simulate",
+            "--building",
+            "office",
+            "--from",
+            "Room 101C",
+            "--to",
+            "Cafeteria",
+        ],
+        "--to \"Cafeteria\": no such POI",
+    );
+}

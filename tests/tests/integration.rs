@@ -463,3 +463,46 @@ print(rpe.get_statistic(metrics.StatisticsType.rmse))\n";
         ate.rmse_m
     );
 }
+
+/// The closed loop on a short trip through a door of the mobility course,
+/// with the pose the wearable estimates (odometry from the initialisation
+/// on): the walker gets there on the cues alone, touching nothing, and the
+/// map it leaves agrees with the building.
+#[test]
+fn closed_loop_walks_through_door_2_to_the_exit_on_cues_alone() {
+    use wayfinder_edge::sim::closed_loop::{SimulateOptions, simulate};
+    let (building, level) = sample("mobility-course");
+    let from = building.find_poi("Door 2").expect("poi");
+    let to = building.find_poi("Exit door").expect("poi");
+    let sim = simulate(
+        &building.name,
+        building.north_deg,
+        &level,
+        (&from.name, Vector2::from(from.at)),
+        (&to.name, Vector2::from(to.at)),
+        &SimulateOptions {
+            keep_trace: true,
+            ..SimulateOptions::default()
+        },
+        &mut |_, _| {},
+    )
+    .expect("runs");
+    let r = &sim.report;
+    assert!(r.arrived, "{} after {:.1} s", r.ended, r.time_s);
+    assert!(r.final_distance_m <= 0.5);
+    assert_eq!(r.collisions, 0);
+    assert_eq!(r.lost_frames, 0);
+    assert!(r.path_ratio <= 1.2, "path x{:.2}", r.path_ratio);
+    assert!(r.min_clearance_m > 0.0);
+    assert!(r.map_quality.free_marked_occupied <= 0.02, "{:?}", r.map_quality);
+    assert!(r.map_quality.obstacle_cells > 0);
+    // The trace is what the report says: the last cue is Arrived and
+    // every Stop & Scan has a reason.
+    assert_eq!(r.trace.last().map(|f| f.cue), Some(wayfinder_api::Cue::Arrived));
+    assert!(
+        r.trace
+            .iter()
+            .all(|f| (f.cue == wayfinder_api::Cue::StopScan) == f.stop.is_some())
+    );
+    assert_eq!(r.frames, r.trace.len());
+}

@@ -10,7 +10,9 @@
 //! - [`walker`]: the person: body, head motion, cue following, collisions.
 //! - [`plan_view`]: top-down pictures of a level, paths and POIs.
 //! - [`recording`]: writes a walk as a TUM RGB-D folder.
+//! - [`closed_loop`]: the pipeline guiding the walker (`simulate`).
 
+pub mod closed_loop;
 pub mod depth_noise;
 pub mod ground_truth;
 pub mod imu;

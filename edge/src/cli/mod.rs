@@ -3,6 +3,8 @@
 //! - `render`: one RGB-D view of a building from a standing position.
 //! - `record`: a simulated walk between two POIs, as a TUM RGB-D folder.
 //! - `bench`: times the hot stages on this machine.
+//! - `plan`, `simulate`: the planner on an ASCII grid; the closed loop
+//!   ([`navigation`]).
 //! - `demo`: shows what the system can do, with no setup.
 //!
 //! Buildings are files in the `wayfinder-building/1` format, or the name of a
@@ -28,6 +30,8 @@ use crate::sim::scene::{LevelScene, Scene};
 use crate::sim::walker::WalkerParams;
 use crate::tum;
 
+pub mod navigation;
+
 /// The Wayfinder wearable: navigation pipeline, simulator and tools.
 #[derive(Debug, Parser)]
 #[command(name = "wayfinder-edge", version, about)]
@@ -50,6 +54,10 @@ pub enum Command {
     Odometry(OdometryArgs),
     /// Score a trajectory against ground truth: ATE and RPE as the TUM benchmark tools define them.
     Evaluate(EvaluateArgs),
+    /// Plan on an ASCII grid with D* Lite; prints {"cost": ..., "path": [[x, y], ...]}.
+    Plan(navigation::PlanArgs),
+    /// The closed loop: rendered frames through the pipeline, cues to a simulated walker.
+    Simulate(navigation::SimulateArgs),
     /// Show what Wayfinder does, with no setup: writes pictures and a recording.
     Demo(DemoArgs),
 }
@@ -265,6 +273,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench(a) => bench(a),
         Command::Evaluate(a) => evaluate(a),
         Command::Odometry(a) => odometry(a),
+        Command::Plan(a) => navigation::plan(a),
+        Command::Simulate(a) => navigation::simulate(a),
         Command::Demo(a) => demo(a),
     }
 }
@@ -291,7 +301,7 @@ pub fn load_building(arg: &str) -> Result<Building> {
 }
 
 /// The scene of the chosen level.
-fn level_scene(building: &Building, level: Option<i32>) -> Result<LevelScene> {
+pub(crate) fn level_scene(building: &Building, level: Option<i32>) -> Result<LevelScene> {
     let chosen = match level {
         Some(l) => building.level(l).with_context(|| {
             let known: Vec<String> = building
@@ -425,17 +435,10 @@ fn record_between(
     out: &Path,
     opts: &RecordOptions,
 ) -> Result<Walk> {
-    let find = |q: &str, flag: &str| {
-        building.find_poi(q).with_context(|| {
-            let names: Vec<&str> = building.pois.iter().map(|p| p.name.as_str()).collect();
-            format!(
-                "{flag} {q:?}: no such POI in {} (POIs: {})",
-                building.name,
-                names.join(", ")
-            )
-        })
-    };
-    let (a, b) = (find(from, "--from")?, find(to, "--to")?);
+    let (a, b) = (
+        navigation::find_poi(building, from, "--from")?,
+        navigation::find_poi(building, to, "--to")?,
+    );
     for p in [a, b] {
         if p.level != level.level {
             bail!(

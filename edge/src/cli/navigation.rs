@@ -1,0 +1,194 @@
+//! The navigation subcommands: `plan` (D* Lite on an ASCII grid) and
+//! `simulate` (the closed loop: render, pipeline, cue, walker).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use nalgebra::Vector2;
+use wayfinder_api::building::{Building, Poi};
+
+use super::{level_scene, load_building};
+use crate::planning::ascii_grid::AsciiGrid;
+use crate::sim::closed_loop::{self, Guide, PoseSource, SimulateOptions};
+
+/// `plan` arguments.
+#[derive(Debug, Args)]
+pub struct PlanArgs {
+    /// ASCII grid: '#' blocked, '.' free, 'S' start, 'G' goal; first line is the top row.
+    #[arg(long)]
+    grid: PathBuf,
+}
+
+/// Pose source for `simulate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PoseArg {
+    /// The visual odometry's estimate.
+    Estimated,
+    /// The true camera pose in place of the odometry's output.
+    Truth,
+}
+
+/// Guide for `simulate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum GuideArg {
+    /// Wayfinder's cues.
+    System,
+    /// A long cane only (the paper's baseline).
+    Cane,
+}
+
+/// `simulate` arguments.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Building file (wayfinder-building/1 JSON), or a built-in sample: office, mobility-course.
+    #[arg(long, env = "WAYFINDER_BUILDING")]
+    building: String,
+    /// The POI the walker starts at.
+    #[arg(long)]
+    from: String,
+    /// The destination POI.
+    #[arg(long)]
+    to: String,
+    /// Seed of all noise and of the start heading.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// JSON report.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Picture of the final map, the walk and the waypoints (PNG, one pixel per cell).
+    #[arg(long)]
+    map: Option<PathBuf>,
+    /// Pose source.
+    #[arg(long, value_enum, default_value = "estimated")]
+    pose: PoseArg,
+    /// Guide.
+    #[arg(long, value_enum, default_value = "system")]
+    guide: GuideArg,
+    /// Print the report's summary line only (no progress bar).
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// `plan --grid FILE`: prints `{"cost": ..., "path": [[x, y], ...]}`.
+pub fn plan(a: PlanArgs) -> Result<()> {
+    let text = std::fs::read_to_string(&a.grid)
+        .with_context(|| format!("cannot read the grid {}", a.grid.display()))?;
+    let grid = AsciiGrid::parse(&text).with_context(|| format!("{}", a.grid.display()))?;
+    println!("{}", serde_json::to_string(&grid.plan())?);
+    Ok(())
+}
+
+/// A POI by name or alias, with the known names in the error.
+pub fn find_poi<'a>(building: &'a Building, query: &str, flag: &str) -> Result<&'a Poi> {
+    building.find_poi(query).with_context(|| {
+        let names: Vec<&str> = building.pois.iter().map(|p| p.name.as_str()).collect();
+        format!(
+            "{flag} {query:?}: no such POI in {} (POIs: {})",
+            building.name,
+            names.join(", ")
+        )
+    })
+}
+
+/// `simulate`: one closed-loop trial.
+pub fn simulate(a: SimulateArgs) -> Result<()> {
+    let building = load_building(&a.building)?;
+    let from = find_poi(&building, &a.from, "--from")?;
+    let to = find_poi(&building, &a.to, "--to")?;
+    if from.level != to.level {
+        bail!(
+            "--from {:?} is on level {} and --to {:?} on level {}: trips between levels are not supported",
+            from.name,
+            from.level,
+            to.name,
+            to.level
+        );
+    }
+    let level = level_scene(&building, Some(from.level))?;
+    let opts = SimulateOptions {
+        seed: a.seed,
+        pose: match a.pose {
+            PoseArg::Estimated => PoseSource::Estimated,
+            PoseArg::Truth => PoseSource::Truth,
+        },
+        guide: match a.guide {
+            GuideArg::System => Guide::System,
+            GuideArg::Cane => Guide::Cane,
+        },
+        keep_trace: a.map.is_some() || a.report.is_some(),
+        ..SimulateOptions::default()
+    };
+    let bar = (!a.quiet).then(|| {
+        let b = indicatif::ProgressBar::new(100);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}% of the shortest path")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        b.set_message(format!("{} -> {}", from.name, to.name));
+        b
+    });
+    let sim = closed_loop::simulate(
+        &building.name,
+        building.north_deg,
+        &level,
+        (&from.name, Vector2::from(from.at)),
+        (&to.name, Vector2::from(to.at)),
+        &opts,
+        &mut |walked, shortest| {
+            if let Some(b) = &bar {
+                b.set_position((100.0 * walked / shortest).min(100.0) as u64);
+            }
+        },
+    )?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let r = &sim.report;
+    println!(
+        "{} -> {} ({}, {:?} pose, seed {}): {}; {} collisions, {:.1} s, {:.1} m walked (shortest {:.1} m, x{:.2}), {:.2} m/s, \
+         min clearance {:.2} m, {} cue changes ({:.1}/min), Stop & Scan {:.1} s; {} frames, {} lost, pipeline {:.2} ms median / {:.2} ms p99 \
+         (mapping+planning+cue {:.2} ms); map: {:.1} % of obstacle cells found, {:.2} % of free cells marked occupied",
+        r.from,
+        r.to,
+        match r.guide {
+            Guide::System => "system",
+            Guide::Cane => "cane",
+        },
+        r.pose,
+        r.seed,
+        if r.arrived {
+            "arrived"
+        } else {
+            r.ended.as_str()
+        },
+        r.collisions,
+        r.time_s,
+        r.path_m,
+        r.shortest_m,
+        r.path_ratio,
+        r.mean_speed_mps,
+        r.min_clearance_m,
+        r.cue_changes,
+        r.cue_changes_per_min,
+        r.stop_scan_s,
+        r.frames,
+        r.lost_frames,
+        r.frame_ms.median,
+        r.frame_ms.p99,
+        r.mapping_planning_cue_ms.median,
+        100.0 * r.map_quality.obstacle_found,
+        100.0 * r.map_quality.free_marked_occupied,
+    );
+    if let Some(path) = &a.report {
+        std::fs::write(path, serde_json::to_string_pretty(r)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if let (Some(path), Some(nav)) = (&a.map, &sim.navigator) {
+        closed_loop::map_picture(nav, &r.trace, Vector2::from(from.at), Vector2::from(to.at))
+            .save(path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,338 @@
+//! Cue generation (the paper's Section 3.5): from the relative angle to the
+//! waypoint, with the paper's hysteresis, and Stop & Scan whenever the
+//! system is unsure or something is close ahead.
+//!
+//! The angle θ is the rotation the user needs to face the waypoint,
+//! positive clockwise (to the right), in (-180, 180] degrees. With
+//! θ1 = 5° and θ2 = 15° (the paper's values):
+//!
+//! | θ                 | new cue     |
+//! |-------------------|-------------|
+//! | (-180, -θ2]       | Turn left   |
+//! | (-θ2, -θ1)        | current cue |
+//! | [-θ1, θ1]         | Straight    |
+//! | (θ1, θ2)          | current cue |
+//! | [θ2, 180)         | Turn right  |
+//!
+//! "Current cue" in the bands keeps Straight, Turn left or Turn right as
+//! they are; after a Stop & Scan (or at the start) there is no such cue to
+//! keep, and the band gives the turn toward the waypoint (turning is the
+//! cautious choice; walking is not).
+//!
+//! Stop & Scan, with the reason reported: tracking lost; an obstacle within
+//! the proximity distance ahead (in the body's corridor); no path to the
+//! goal; the map ahead unknown (no path cell confirmed visible).
+
+use serde::Serialize;
+use wayfinder_api::Cue;
+
+/// Why the cue is Stop & Scan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// The odometry lost track: the pose is not trusted.
+    TrackingLost,
+    /// Something is within the proximity distance ahead.
+    ObstacleAhead,
+    /// The planner found no path to the goal.
+    NoPath,
+    /// No path cell ahead is confirmed traversable.
+    MapUnknownAhead,
+    /// No destination set.
+    NoGoal,
+}
+
+impl StopReason {
+    /// Every reason (report order).
+    pub const ALL: [StopReason; 5] = [
+        StopReason::TrackingLost,
+        StopReason::ObstacleAhead,
+        StopReason::NoPath,
+        StopReason::MapUnknownAhead,
+        StopReason::NoGoal,
+    ];
+
+    /// Words for the log and the phone.
+    pub fn spoken(self) -> &'static str {
+        match self {
+            StopReason::TrackingLost => "tracking lost",
+            StopReason::ObstacleAhead => "obstacle ahead",
+            StopReason::NoPath => "no path to the destination",
+            StopReason::MapUnknownAhead => "the way ahead is not yet seen",
+            StopReason::NoGoal => "no destination set",
+        }
+    }
+}
+
+/// Hysteresis thresholds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CueConfig {
+    /// θ1, rad (5 degrees, the paper).
+    pub theta1_rad: f64,
+    /// θ2, rad (15 degrees, the paper).
+    pub theta2_rad: f64,
+    /// Arrived within this distance of the goal, m (issue 4).
+    pub arrive_m: f64,
+    /// The user's response, for predicting turns: the time from a cue to
+    /// acting on it, s (0.3 s: the simulated walker; a real user's is
+    /// calibrated in training).
+    pub reaction_s: f64,
+    /// The user's turn rate on a turn cue, rad/s (60 deg/s).
+    pub user_turn_rate_rps: f64,
+    /// How fast the user's turn starts and stops, rad/s^2 (360 deg/s^2).
+    pub user_turn_accel_rps2: f64,
+}
+
+impl Default for CueConfig {
+    fn default() -> Self {
+        CueConfig {
+            theta1_rad: 5f64.to_radians(),
+            theta2_rad: 15f64.to_radians(),
+            arrive_m: 0.5,
+            reaction_s: 0.3,
+            user_turn_rate_rps: 60f64.to_radians(),
+            user_turn_accel_rps2: 360f64.to_radians(),
+        }
+    }
+}
+
+/// The cue generator: remembers the current cue.
+#[derive(Debug, Clone)]
+pub struct CueGenerator {
+    config: CueConfig,
+    current: Cue,
+    /// Recent cue changes (time, cue), oldest first.
+    history: [(f64, Cue); HISTORY],
+    history_len: usize,
+}
+
+/// Cue changes remembered for the turn prediction (more than a reaction
+/// time's worth at 30 Hz).
+const HISTORY: usize = 16;
+
+/// How far back the user model starts (it assumes the user was not turning
+/// then), s.
+pub const PREDICTION_HISTORY_S: f64 = 2.0;
+
+/// Step rate of the user model, Hz.
+const PREDICTION_HZ: f64 = 300.0;
+
+impl CueGenerator {
+    /// Starts at Stop & Scan (nothing known yet).
+    pub fn new(config: CueConfig) -> CueGenerator {
+        CueGenerator {
+            config,
+            current: Cue::StopScan,
+            history: [(f64::NEG_INFINITY, Cue::StopScan); HISTORY],
+            history_len: 0,
+        }
+    }
+
+    /// Settings.
+    pub fn config(&self) -> &CueConfig {
+        &self.config
+    }
+
+    /// The current cue.
+    pub fn current(&self) -> Cue {
+        self.current
+    }
+
+    /// The hysteresis rule for a needed rotation `theta_rad` (positive to
+    /// the right).
+    pub fn steer(&mut self, theta_rad: f64) -> Cue {
+        let (t1, t2) = (self.config.theta1_rad, self.config.theta2_rad);
+        let band = |toward: Cue, current: Cue| match current {
+            Cue::Straight | Cue::TurnLeft | Cue::TurnRight => current,
+            Cue::StopScan | Cue::Arrived => toward,
+        };
+        let cue = if theta_rad <= -t2 {
+            Cue::TurnLeft
+        } else if theta_rad < -t1 {
+            band(Cue::TurnLeft, self.current)
+        } else if theta_rad <= t1 {
+            Cue::Straight
+        } else if theta_rad < t2 {
+            band(Cue::TurnRight, self.current)
+        } else {
+            Cue::TurnRight
+        };
+        self.current = cue;
+        cue
+    }
+
+    /// The hysteresis rule on the angle the user will face once the cues
+    /// already given have taken effect, at `t_s`.
+    ///
+    /// A person acts on a cue a reaction time after it: cues given in the
+    /// last `reaction_s` are still to come, and a turn starts and ends
+    /// with a ramp. Without accounting for that, Straight at 5 degrees from
+    /// the waypoint ends a 60 deg/s turn 18 or more degrees later, past the
+    /// hysteresis band, and the cues oscillate left-right. The rotation
+    /// still to come is predicted with a model of the user
+    /// ([`pending_rotation`](CueGenerator::pending_rotation)); a prediction
+    /// that passes the waypoint gives Straight.
+    pub fn steer_predicted(&mut self, theta_rad: f64, t_s: f64) -> Cue {
+        let pending = self.pending_rotation(t_s);
+        let predicted = theta_rad + pending;
+        let theta = if predicted.signum() != theta_rad.signum() {
+            0.0
+        } else {
+            predicted
+        };
+        let cue = self.steer(theta);
+        self.record(t_s, cue);
+        cue
+    }
+
+    /// Counter-clockwise rotation still to come from cues already given, rad,
+    /// if the cue from now on is Straight.
+    ///
+    /// The user is modelled as turning at the cued rate (±`user_turn_rate`
+    /// for Turn left/right, 0 otherwise) `reaction_s` after each cue, the
+    /// rate changing at most `user_turn_accel` per second. The model is run
+    /// from the cue history (at most [`PREDICTION_HISTORY_S`] back) through
+    /// now until the turn has stopped; the rotation after now is returned.
+    pub fn pending_rotation(&self, t_s: f64) -> f64 {
+        let c = &self.config;
+        let history = &self.history[..self.history_len];
+        let Some(&(first_t, _)) = history.first() else {
+            return 0.0;
+        };
+        let commanded = |tau: f64| -> f64 {
+            let acted = tau - c.reaction_s;
+            if acted >= t_s {
+                return 0.0;
+            }
+            let k = history.partition_point(|&(t, _)| t <= acted);
+            match k.checked_sub(1).map(|k| history[k].1) {
+                Some(Cue::TurnLeft) => c.user_turn_rate_rps,
+                Some(Cue::TurnRight) => -c.user_turn_rate_rps,
+                _ => 0.0,
+            }
+        };
+        let dt = 1.0 / PREDICTION_HZ;
+        let max_dw = c.user_turn_accel_rps2 * dt;
+        let mut tau = first_t.max(t_s - PREDICTION_HISTORY_S);
+        let mut w = 0.0;
+        let mut rotation = 0.0;
+        let end = t_s + c.reaction_s + c.user_turn_rate_rps / c.user_turn_accel_rps2 + dt;
+        while tau < end {
+            w += (commanded(tau) - w).clamp(-max_dw, max_dw);
+            if tau >= t_s {
+                rotation += w * dt;
+            }
+            tau += dt;
+        }
+        rotation
+    }
+
+    /// Notes a cue given at `t_s` (only changes are kept).
+    fn record(&mut self, t_s: f64, cue: Cue) {
+        if self.history_len > 0 && self.history[self.history_len - 1].1 == cue {
+            return;
+        }
+        if self.history_len == HISTORY {
+            self.history.copy_within(1.., 0);
+            self.history_len -= 1;
+        }
+        self.history[self.history_len] = (t_s, cue);
+        self.history_len += 1;
+    }
+
+    /// Stop & Scan at `t_s`.
+    pub fn stop(&mut self, t_s: f64) -> Cue {
+        self.current = Cue::StopScan;
+        self.record(t_s, Cue::StopScan);
+        Cue::StopScan
+    }
+
+    /// Arrived at `t_s`.
+    pub fn arrive(&mut self, t_s: f64) -> Cue {
+        self.current = Cue::Arrived;
+        self.record(t_s, Cue::Arrived);
+        Cue::Arrived
+    }
+}
+
+/// The rotation needed to face `target` from `position` with heading
+/// `heading_rad` (counter-clockwise from +x), positive to the right, in
+/// (-pi, pi].
+pub fn rotation_to(
+    position: nalgebra::Vector2<f64>,
+    heading_rad: f64,
+    target: nalgebra::Vector2<f64>,
+) -> f64 {
+    let d = target - position;
+    let bearing = d.y.atan2(d.x);
+    // Counter-clockwise difference, negated: clockwise is positive.
+    -crate::sim::imu::wrap_angle(bearing - heading_rad)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector2;
+
+    fn deg(d: f64) -> f64 {
+        d.to_radians()
+    }
+
+    #[test]
+    fn the_paper_hysteresis_loop() {
+        let mut g = CueGenerator::new(CueConfig::default());
+        // From Stop & Scan, 10 degrees right: turn toward it.
+        assert_eq!(g.steer(deg(10.0)), Cue::TurnRight);
+        // Still 10 degrees: keep turning.
+        assert_eq!(g.steer(deg(10.0)), Cue::TurnRight);
+        assert_eq!(g.steer(deg(5.1)), Cue::TurnRight);
+        // Within 5 degrees: straight.
+        assert_eq!(g.steer(deg(5.0)), Cue::Straight);
+        // Drifting to 14 degrees: still straight (hysteresis).
+        assert_eq!(g.steer(deg(14.9)), Cue::Straight);
+        assert_eq!(g.steer(deg(-14.9)), Cue::Straight);
+        // 15 degrees or more: turn.
+        assert_eq!(g.steer(deg(15.0)), Cue::TurnRight);
+        assert_eq!(g.steer(deg(-15.0)), Cue::TurnLeft);
+        assert_eq!(g.steer(deg(-10.0)), Cue::TurnLeft);
+        assert_eq!(g.steer(deg(-170.0)), Cue::TurnLeft);
+        assert_eq!(g.steer(deg(179.0)), Cue::TurnRight);
+        assert_eq!(g.stop(0.0), Cue::StopScan);
+        assert_eq!(g.steer(deg(-7.0)), Cue::TurnLeft);
+    }
+
+    #[test]
+    fn a_turn_ends_early_enough_for_the_user_to_stop() {
+        let mut g = CueGenerator::new(CueConfig::default());
+        assert_eq!(g.steer_predicted(deg(-40.0), 0.0), Cue::TurnLeft);
+        // 0.5 s later the user has turned for 0.2 s (12 degrees) and will
+        // turn 18 more before acting on a Straight given now, then 5 while
+        // slowing: from -27 that is -4, so Straight now.
+        assert_eq!(g.steer_predicted(deg(-27.0), 0.5), Cue::Straight);
+        // The turn runs out: still Straight at -16 degrees, since 0.2 s of
+        // turning (12 degrees) is still to come.
+        assert_eq!(g.steer_predicted(deg(-16.0), 0.6), Cue::Straight);
+        // Long after, the angle is taken as it is.
+        assert_eq!(g.steer_predicted(deg(-12.0), 2.0), Cue::Straight);
+        assert_eq!(g.steer_predicted(deg(-16.0), 2.1), Cue::TurnLeft);
+        // Pending at 2.4 s of the turn given at 2.1 s: the user starts at
+        // 2.4 s, ramps to 60 deg/s in 1/6 s (5 degrees), turns on to 2.7 s
+        // (8 degrees), then stops (5 degrees).
+        let expected = deg(5.0) + deg(60.0) * (0.3 - 1.0 / 6.0) + deg(5.0);
+        assert!(
+            (g.pending_rotation(2.4) - expected).abs() < deg(0.5),
+            "{}",
+            g.pending_rotation(2.4).to_degrees()
+        );
+    }
+
+    #[test]
+    fn rotation_is_positive_to_the_right() {
+        let p = Vector2::new(0.0, 0.0);
+        // Facing +y (north), target east: turn right 90 degrees.
+        let t = rotation_to(p, std::f64::consts::FRAC_PI_2, Vector2::new(1.0, 0.0));
+        assert!((t - deg(90.0)).abs() < 1e-12);
+        let t = rotation_to(p, 0.0, Vector2::new(1.0, 1.0));
+        assert!((t + deg(45.0)).abs() < 1e-12);
+    }
+}

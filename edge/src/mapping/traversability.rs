@@ -1,0 +1,294 @@
+//! The local traversability map (LTM, the paper's Section 3.3): the LVGM
+//! projected onto the floor, one cell per voxel column, and its noise filter
+//! (Fig. 6).
+//!
+//! A column is a *vertical patch* (an obstacle) when any voxel between the
+//! floor plus a step tolerance and head height is occupied, or when points
+//! lie below the floor minus the step tolerance (a drop-off: stairs down, a
+//! hole). Head-level obstacles (a shelf at 1.4 m, a sign) are vertical
+//! patches too: that is what the glass-mounted camera adds to a cane. A
+//! column is a *horizontal patch* (free floor) when its floor voxels hold
+//! points and nothing above does. Otherwise it is unknown.
+//!
+//! Filter (Fig. 6): a vertical patch with no vertical 8-neighbour, seen by
+//! few points, is noise and becomes unknown; a cell whose 8 neighbours are
+//! (nearly) all vertical patches is a hole in an obstacle and becomes
+//! vertical. Written by hand: the rule counts neighbours of two classes, and
+//! it runs in place on the LVGM's touched columns without allocating.
+//!
+//! Frame: the LVGM's (world-aligned, cells of the global map).
+
+use super::voxel_map::VoxelMap;
+
+/// LTM settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraversabilityConfig {
+    /// Height a foot steps over without noticing (a threshold, a cable), m.
+    pub step_tolerance_m: f64,
+    /// Top of the user's body: obstacles below this are in the way, m (1.8
+    /// by default; configurable per user, issue 4).
+    pub head_height_m: f64,
+    /// A lone vertical patch with fewer points than this is dropped.
+    pub lone_min_points: u32,
+    /// A cell with at least this many vertical 8-neighbours is filled.
+    pub fill_neighbours: u32,
+}
+
+impl Default for TraversabilityConfig {
+    fn default() -> Self {
+        TraversabilityConfig {
+            step_tolerance_m: 0.1,
+            head_height_m: 1.8,
+            lone_min_points: 12,
+            fill_neighbours: 7,
+        }
+    }
+}
+
+/// An LTM cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Patch {
+    /// Not seen.
+    Unknown,
+    /// Free floor.
+    Horizontal,
+    /// An obstacle between the floor and head height, or a drop-off.
+    Vertical,
+}
+
+/// The LTM.
+#[derive(Debug, Clone)]
+pub struct TraversabilityMap {
+    config: TraversabilityConfig,
+    side: usize,
+    origin: (i64, i64),
+    patches: Vec<Patch>,
+    /// Occupied-voxel points per column (for the lone-patch rule).
+    support: Vec<u32>,
+    /// Columns with a patch, `y * side + x`.
+    observed: Vec<u32>,
+    changes: Vec<(u32, Patch)>,
+}
+
+impl TraversabilityMap {
+    /// An empty LTM sized for an LVGM.
+    pub fn new(config: TraversabilityConfig, voxels: &VoxelMap) -> TraversabilityMap {
+        let side = voxels.side();
+        TraversabilityMap {
+            config,
+            side,
+            origin: (0, 0),
+            patches: vec![Patch::Unknown; side * side],
+            support: vec![0; side * side],
+            observed: Vec::with_capacity(side * side),
+            changes: Vec::with_capacity(side * side),
+        }
+    }
+
+    /// Settings.
+    pub fn config(&self) -> &TraversabilityConfig {
+        &self.config
+    }
+
+    /// The world cell of local cell (0, 0).
+    pub fn origin(&self) -> (i64, i64) {
+        self.origin
+    }
+
+    /// Cells per side.
+    pub fn side(&self) -> usize {
+        self.side
+    }
+
+    /// The patch of local cell (x, y).
+    #[inline]
+    pub fn patch(&self, x: usize, y: usize) -> Patch {
+        self.patches[y * self.side + x]
+    }
+
+    /// Cells with a patch (`y * side + x`), horizontal or vertical.
+    pub fn observed(&self) -> &[u32] {
+        &self.observed
+    }
+
+    /// Projects the LVGM and filters the result.
+    pub fn step(&mut self, voxels: &VoxelMap) {
+        for &c in &self.observed {
+            self.patches[c as usize] = Patch::Unknown;
+            self.support[c as usize] = 0;
+        }
+        self.observed.clear();
+        self.origin = voxels.origin();
+        let vc = voxels.config();
+        let lowest_floor = voxels
+            .layer_of(-self.config.step_tolerance_m + 1e-9)
+            .unwrap_or(0);
+        let band_start = voxels
+            .layer_of(self.config.step_tolerance_m + 1e-9)
+            .unwrap_or(voxels.layers());
+        let band_end = voxels
+            .layer_of(self.config.head_height_m - 1e-9)
+            .map_or(voxels.layers(), |l| l + 1);
+        let side = self.side;
+        for &c in voxels.touched_columns() {
+            let (x, y) = (c as usize % side, c as usize / side);
+            let mut obstacle = 0u32;
+            let mut below = 0u32;
+            for l in 0..lowest_floor {
+                below += voxels.count(x, y, l) as u32;
+            }
+            for l in band_start..band_end {
+                let n = voxels.count(x, y, l);
+                if n >= vc.min_points {
+                    obstacle += n as u32;
+                }
+            }
+            let mut floor = 0u32;
+            for l in lowest_floor..band_start {
+                floor += voxels.count(x, y, l) as u32;
+            }
+            let patch = if obstacle > 0 || below >= vc.min_points as u32 {
+                self.support[c as usize] = obstacle + below;
+                Patch::Vertical
+            } else if floor >= vc.min_points as u32 {
+                Patch::Horizontal
+            } else {
+                continue;
+            };
+            self.patches[c as usize] = patch;
+            self.observed.push(c);
+        }
+        self.filter();
+    }
+
+    /// Fig. 6: drop lone vertical patches, fill holes in obstacles.
+    fn filter(&mut self) {
+        self.changes.clear();
+        let side = self.side;
+        let vertical_neighbours = |patches: &[Patch], x: usize, y: usize| -> u32 {
+            let mut n = 0;
+            for dy in -1i64..=1 {
+                for dx in -1i64..=1 {
+                    if dx == 0 && dy == 0 {
+                        continue;
+                    }
+                    let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                    if nx >= 0
+                        && ny >= 0
+                        && (nx as usize) < side
+                        && (ny as usize) < side
+                        && patches[ny as usize * side + nx as usize] == Patch::Vertical
+                    {
+                        n += 1;
+                    }
+                }
+            }
+            n
+        };
+        for &c in &self.observed {
+            let c = c as usize;
+            let (x, y) = (c % side, c / side);
+            let n = vertical_neighbours(&self.patches, x, y);
+            match self.patches[c] {
+                Patch::Vertical if n == 0 && self.support[c] < self.config.lone_min_points => {
+                    self.changes.push((c as u32, Patch::Unknown));
+                }
+                Patch::Horizontal if n >= self.config.fill_neighbours => {
+                    self.changes.push((c as u32, Patch::Vertical));
+                }
+                _ => {}
+            }
+        }
+        // Unknown holes inside obstacles are filled too; they are not in
+        // `observed`, so look around each vertical patch's neighbours.
+        for k in 0..self.observed.len() {
+            let c = self.observed[k] as usize;
+            if self.patches[c] != Patch::Vertical {
+                continue;
+            }
+            let (x, y) = (c % side, c / side);
+            for (dx, dy) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
+                let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                if nx < 1 || ny < 1 || nx as usize >= side - 1 || ny as usize >= side - 1 {
+                    continue;
+                }
+                let nc = ny as usize * side + nx as usize;
+                if self.patches[nc] == Patch::Unknown
+                    && vertical_neighbours(&self.patches, nx as usize, ny as usize)
+                        >= self.config.fill_neighbours
+                {
+                    // A cell next to several patches may be listed more than
+                    // once; applying it twice is harmless.
+                    self.changes.push((nc as u32, Patch::Vertical));
+                }
+            }
+        }
+        for k in 0..self.changes.len() {
+            let (c, p) = self.changes[k];
+            let was = self.patches[c as usize];
+            self.patches[c as usize] = p;
+            if was == Patch::Unknown && p != Patch::Unknown {
+                self.observed.push(c);
+            }
+        }
+        // Dropped patches leave `observed` holding unknown cells; harmless
+        // (they are skipped by the global update) and cleared next frame.
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Intrinsics;
+    use crate::mapping::voxel_map::VoxelConfig;
+
+    fn ltm_from(grid: &[&str]) -> TraversabilityMap {
+        // Build an LTM directly from a picture: '#' vertical, '.' horizontal,
+        // ' ' unknown; support 1 point for vertical cells.
+        let k = Intrinsics::simulated_fr1();
+        let voxels = VoxelMap::new(VoxelConfig::default(), k);
+        let mut ltm = TraversabilityMap::new(TraversabilityConfig::default(), &voxels);
+        for (y, row) in grid.iter().enumerate() {
+            for (x, ch) in row.chars().enumerate() {
+                let c = (y + 10) * ltm.side + x + 10;
+                let p = match ch {
+                    '#' => Patch::Vertical,
+                    '.' => Patch::Horizontal,
+                    _ => continue,
+                };
+                ltm.patches[c] = p;
+                ltm.support[c] = 1;
+                ltm.observed.push(c as u32);
+            }
+        }
+        ltm
+    }
+
+    #[test]
+    fn lone_vertical_patches_go_and_holes_in_obstacles_are_filled() {
+        let mut ltm = ltm_from(&[
+            ".......", //
+            ".#.....", // a lone speck: noise
+            ".......", //
+            "...###.", //
+            "...#.#.", // a horizontal hole in an obstacle
+            "...###.", //
+            "..... .", //
+        ]);
+        ltm.filter();
+        assert_eq!(ltm.patch(11, 11), Patch::Unknown);
+        assert_eq!(ltm.patch(14, 14), Patch::Vertical);
+        // The obstacle's border stays.
+        assert_eq!(ltm.patch(13, 13), Patch::Vertical);
+        assert_eq!(ltm.patch(10, 10), Patch::Horizontal);
+    }
+
+    #[test]
+    fn a_strongly_supported_lone_patch_is_kept() {
+        // A thin pole seen by many points is an obstacle, not noise.
+        let mut ltm = ltm_from(&["...", ".#.", "..."]);
+        ltm.support[11 * ltm.side + 11] = 40;
+        ltm.filter();
+        assert_eq!(ltm.patch(11, 11), Patch::Vertical);
+    }
+}

@@ -1,0 +1,596 @@
+//! The wearable's per-frame pipeline (ARCHITECTURE.md): odometry, local
+//! voxel grid, local traversability, global map, chamfer distances, D* Lite,
+//! waypoint, cue. Built once for a camera and a building level, stepped once
+//! per RGB-D frame; knows nothing of where frames come from or where cues go.
+//!
+//! Health flows with the data: a lost frame is not mapped (its pose is not
+//! trusted) and its cue is Stop & Scan with the reason; so are "no path",
+//! "the way ahead is not yet seen" and "obstacle ahead".
+//!
+//! Frames: poses are `world_from_camera` in the building frame; the user's
+//! position is the camera's floor point, their heading the camera's forward
+//! axis projected on the floor.
+
+use std::time::Instant;
+
+use nalgebra::{Isometry3, Rotation3, Vector2, Vector3};
+use serde::Serialize;
+use wayfinder_api::{CellState, Cue, FusionRule};
+
+use crate::camera::Intrinsics;
+use crate::guidance::{CueConfig, CueGenerator, StopReason, rotation_to};
+use crate::mapping::chamfer::ChamferMap;
+use crate::mapping::global_map::GlobalMap;
+use crate::mapping::traversability::{TraversabilityConfig, TraversabilityMap};
+use crate::mapping::voxel_map::{VoxelConfig, VoxelMap};
+use crate::odometry::{OdometryConfig, TrackingState, VisualOdometry};
+use crate::planning::dstar_lite::DStarLite;
+use crate::planning::waypoint::{MapView, Selection, Waypoint, WaypointConfig, WaypointSelector};
+use crate::planning::weights::{PlanningWeights, WeightConfig};
+
+/// Every setting of the pipeline.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NavigatorConfig {
+    /// Visual odometry.
+    pub odometry: OdometryConfig,
+    /// Local voxel grid (its `cell_m` is the global map's cell size).
+    pub voxels: VoxelConfig,
+    /// Local traversability.
+    pub traversability: TraversabilityConfig,
+    /// Global map log-odds rule.
+    pub fusion: FusionRule,
+    /// Planner weights.
+    pub weights: WeightConfig,
+    /// Waypoints.
+    pub waypoint: WaypointConfig,
+    /// Cues.
+    pub cue: CueConfig,
+    /// The user's body radius, m (the walker's 0.25 m).
+    pub body_radius_m: f64,
+    /// Stop & Scan when an obstacle is this close ahead, m (measured from
+    /// the body's edge).
+    pub proximity_m: f64,
+    /// Mark the floor under the user as free.
+    pub footprint: bool,
+    /// A proximity alert lasts at least this long, s: the user does stop
+    /// and scan (half the walker's 2 s sweep), and the vest does not
+    /// flicker between the alert and a turn.
+    pub alert_hold_s: f64,
+}
+
+impl Default for NavigatorConfig {
+    fn default() -> Self {
+        NavigatorConfig {
+            odometry: OdometryConfig::default(),
+            voxels: VoxelConfig::default(),
+            traversability: TraversabilityConfig::default(),
+            fusion: FusionRule::default(),
+            weights: WeightConfig::default(),
+            waypoint: WaypointConfig::default(),
+            cue: CueConfig::default(),
+            body_radius_m: 0.25,
+            proximity_m: 0.3,
+            footprint: true,
+            alert_hold_s: 1.0,
+        }
+    }
+}
+
+/// One frame's inputs.
+#[derive(Debug, Clone, Copy)]
+pub struct NavFrame<'a> {
+    /// Capture time, s (the source's clock).
+    pub t_s: f64,
+    /// 8-bit RGB.
+    pub rgb: &'a [u8],
+    /// Depth in units of `1 / depth_scale` m, 0 = none.
+    pub depth: &'a [u16],
+    /// Depth units per metre.
+    pub depth_scale: f64,
+    /// Gyroscope rotation since the previous frame (camera frame).
+    pub gyro_cur_from_prev: Option<Rotation3<f64>>,
+    /// A pose that replaces the odometry's output (`--pose truth`).
+    pub pose_override: Option<Isometry3<f64>>,
+}
+
+/// Time per stage, ms (the paper's Fig. 8).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct NavTimes {
+    /// Visual odometry.
+    pub odometry_ms: f64,
+    /// Local voxel grid.
+    pub voxel_map_ms: f64,
+    /// Local traversability and filter.
+    pub traversability_ms: f64,
+    /// Global map fusion.
+    pub global_map_ms: f64,
+    /// Chamfer distances and planner weights.
+    pub chamfer_ms: f64,
+    /// D* Lite.
+    pub planning_ms: f64,
+    /// Waypoint and cue.
+    pub guidance_ms: f64,
+    /// Everything but the odometry.
+    pub mapping_planning_cue_ms: f64,
+    /// Everything.
+    pub total_ms: f64,
+}
+
+/// One frame's result.
+#[derive(Debug, Clone, Copy)]
+pub struct NavOutput {
+    /// The cue for the vest.
+    pub cue: Cue,
+    /// Why the cue is Stop & Scan, if it is.
+    pub stop: Option<StopReason>,
+    /// The pose used.
+    pub pose: Isometry3<f64>,
+    /// The odometry's verdict.
+    pub tracking: TrackingState,
+    /// The current waypoint.
+    pub waypoint: Option<Waypoint>,
+    /// Whether the waypoint changed this frame.
+    pub new_waypoint: bool,
+    /// Planned cost to the goal, m (None: no path or no goal).
+    pub path_cost_m: Option<f64>,
+    /// D* Lite expansions this frame.
+    pub expanded: usize,
+    /// Stage times.
+    pub times: NavTimes,
+}
+
+/// The pipeline.
+pub struct Navigator {
+    config: NavigatorConfig,
+    odometry: VisualOdometry,
+    voxels: VoxelMap,
+    ltm: TraversabilityMap,
+    gtm: GlobalMap,
+    chamfer: ChamferMap,
+    weights: PlanningWeights,
+    planner: DStarLite,
+    planned: bool,
+    path: Vec<(usize, usize)>,
+    waypoints: WaypointSelector,
+    cues: CueGenerator,
+    goal: Option<Vector2<f64>>,
+    /// End of the current proximity alert, s.
+    alert_until_s: f64,
+    /// Since when the cue has been Straight, and where the user was then.
+    straight_since: Option<(f64, Vector2<f64>)>,
+}
+
+impl Navigator {
+    /// A pipeline for a camera on a level of `size_m`, starting at `start`
+    /// (the initialisation's pose).
+    pub fn new(
+        config: NavigatorConfig,
+        intrinsics: Intrinsics,
+        size_m: [f64; 2],
+        start: Isometry3<f64>,
+    ) -> Navigator {
+        let mut odometry = VisualOdometry::new(config.odometry, intrinsics);
+        odometry.reset(start);
+        let voxels = VoxelMap::new(config.voxels, intrinsics);
+        let ltm = TraversabilityMap::new(config.traversability, &voxels);
+        let gtm = GlobalMap::new(size_m[0], size_m[1], config.voxels.cell_m, config.fusion);
+        let weights = PlanningWeights::new(config.weights, &gtm);
+        let chamfer = ChamferMap::new(&gtm, weights.needed_chamfer_cells());
+        let planner = DStarLite::new(gtm.width(), gtm.height());
+        Navigator {
+            config,
+            odometry,
+            voxels,
+            ltm,
+            gtm,
+            chamfer,
+            weights,
+            planner,
+            planned: false,
+            path: Vec::with_capacity(1 << 14),
+            waypoints: WaypointSelector::new(config.waypoint),
+            cues: CueGenerator::new(config.cue),
+            goal: None,
+            alert_until_s: f64::NEG_INFINITY,
+            straight_since: None,
+        }
+    }
+
+    /// Sets the destination (building frame, m).
+    pub fn set_goal(&mut self, goal: Vector2<f64>) {
+        self.goal = Some(goal);
+        self.planned = false;
+        self.waypoints.clear();
+    }
+
+    /// The global map.
+    pub fn global_map(&self) -> &GlobalMap {
+        &self.gtm
+    }
+
+    /// The chamfer map.
+    pub fn chamfer(&self) -> &ChamferMap {
+        &self.chamfer
+    }
+
+    /// The current path (user's cell first).
+    pub fn path(&self) -> &[(usize, usize)] {
+        &self.path
+    }
+
+    /// Settings.
+    pub fn config(&self) -> &NavigatorConfig {
+        &self.config
+    }
+
+    /// Processes one frame.
+    pub fn step(&mut self, frame: &NavFrame) -> NavOutput {
+        let t0 = Instant::now();
+        let mut times = NavTimes::default();
+        let vo = self.odometry.step(
+            frame.rgb,
+            frame.depth,
+            frame.depth_scale,
+            frame.gyro_cur_from_prev,
+        );
+        let (pose, tracking) = match frame.pose_override {
+            Some(p) => (p, TrackingState::Ok),
+            None => (vo.world_from_camera, vo.health.state),
+        };
+        let t1 = Instant::now();
+        times.odometry_ms = ms(t0, t1);
+        let position = Vector2::new(pose.translation.x, pose.translation.y);
+        let forward = pose.rotation * Vector3::z();
+        let heading = forward.y.atan2(forward.x);
+        let mut out = NavOutput {
+            cue: Cue::StopScan,
+            stop: None,
+            pose,
+            tracking,
+            waypoint: None,
+            new_waypoint: false,
+            path_cost_m: None,
+            expanded: 0,
+            times,
+        };
+
+        // Mapping, only on trusted poses.
+        let mapping = tracking == TrackingState::Ok;
+        if mapping {
+            self.voxels.step(frame.depth, frame.depth_scale, &pose);
+        }
+        let t2 = Instant::now();
+        if mapping {
+            self.ltm.step(&self.voxels);
+        }
+        let t3 = Instant::now();
+        if mapping {
+            let footprint = self
+                .config
+                .footprint
+                .then_some((position, self.config.body_radius_m));
+            self.gtm.update(&self.ltm, footprint);
+        }
+        let t4 = Instant::now();
+        if mapping {
+            self.chamfer.update(&self.gtm);
+            self.weights.update(&self.gtm, &self.chamfer);
+        }
+        let t5 = Instant::now();
+        out.times.voxel_map_ms = ms(t1, t2);
+        out.times.traversability_ms = ms(t2, t3);
+        out.times.global_map_ms = ms(t3, t4);
+        out.times.chamfer_ms = ms(t4, t5);
+
+        // An untrusted pose comes first: nothing else can be said.
+        let stop = if tracking == TrackingState::Lost {
+            Some(StopReason::TrackingLost)
+        } else {
+            self.plan(position, &mut out)
+        };
+        let t6 = Instant::now();
+        out.times.planning_ms = ms(t5, t6);
+        let stop = stop.or_else(|| self.guide(frame.t_s, tracking, position, heading, &mut out));
+        let stop = stop.or_else(|| self.stalled(frame.t_s, position, out.cue));
+        if let Some(reason) = stop {
+            out.stop = Some(reason);
+            out.cue = self.cues.stop(frame.t_s);
+        }
+        let t7 = Instant::now();
+        out.times.guidance_ms = ms(t6, t7);
+        out.times.mapping_planning_cue_ms = ms(t1, t7);
+        out.times.total_ms = ms(t0, t7);
+        out
+    }
+
+    /// D* Lite from the user's cell; `Some(reason)` when there is no plan.
+    fn plan(&mut self, position: Vector2<f64>, out: &mut NavOutput) -> Option<StopReason> {
+        let Some(goal_m) = self.goal else {
+            return Some(StopReason::NoGoal);
+        };
+        let goal = self.gtm.cell_of(goal_m)?;
+        let start = self.start_cell(position)?;
+        if !self.planned {
+            self.planner.reset(start, goal).ok()?;
+            self.planned = true;
+        } else {
+            self.planner.move_start(start).ok()?;
+            for &c in self.weights.changed() {
+                self.planner.cell_changed(&self.weights, c);
+            }
+        }
+        let stats = self.planner.compute(&self.weights).ok()?;
+        out.expanded = stats.expanded;
+        match self.planner.path_into(&self.weights, &mut self.path) {
+            Some(cost) => {
+                out.path_cost_m = Some(cost.to_f64() * self.gtm.cell_m());
+                None
+            }
+            None => Some(StopReason::NoPath),
+        }
+    }
+
+    /// The planning start: the user's cell, or, when the user stands inside
+    /// an obstacle's inflation (close to a wall), the nearest unblocked cell
+    /// within the body radius.
+    fn start_cell(&self, position: Vector2<f64>) -> Option<(usize, usize)> {
+        let here = self.gtm.cell_of(position)?;
+        if !self.weights.is_blocked(here.0, here.1) {
+            return Some(here);
+        }
+        let r = (self.config.body_radius_m / self.gtm.cell_m()).ceil() as i64;
+        let mut best: Option<(i64, (usize, usize))> = None;
+        for dj in -r..=r {
+            for di in -r..=r {
+                let (i, j) = (here.0 as i64 + di, here.1 as i64 + dj);
+                if i < 0
+                    || j < 0
+                    || i as usize >= self.gtm.width()
+                    || j as usize >= self.gtm.height()
+                {
+                    continue;
+                }
+                let d = di * di + dj * dj;
+                if d <= r * r
+                    && !self.weights.is_blocked(i as usize, j as usize)
+                    && best.is_none_or(|(bd, _)| d < bd)
+                {
+                    best = Some((d, (i as usize, j as usize)));
+                }
+            }
+        }
+        Some(best.map_or(here, |b| b.1))
+    }
+
+    /// Waypoint and cue; `Some(reason)` for Stop & Scan.
+    fn guide(
+        &mut self,
+        t_s: f64,
+        tracking: TrackingState,
+        position: Vector2<f64>,
+        heading: f64,
+        out: &mut NavOutput,
+    ) -> Option<StopReason> {
+        if tracking == TrackingState::Lost {
+            return Some(StopReason::TrackingLost);
+        }
+        let goal = self.goal?;
+        if (goal - position).norm() <= self.cues.config().arrive_m {
+            out.cue = self.cues.arrive(t_s);
+            return None;
+        }
+        if t_s < self.alert_until_s {
+            return Some(StopReason::ObstacleAhead);
+        }
+        let map = MapView {
+            gtm: &self.gtm,
+            chamfer: &self.chamfer,
+            weights: &self.weights,
+        };
+        let selection = self.waypoints.select(&map, &self.path, position, heading);
+        out.new_waypoint = selection == Selection::New;
+        let Some(w) = self.waypoints.current() else {
+            // Nothing confirmed ahead. If the plan leads off to the side,
+            // turn the user to face it, so that the camera can look there
+            // (the floor nearer than about 2 m is never in view); facing it
+            // and still unsure: Stop & Scan.
+            if let Some(toward) = self.path_direction_point(ORIENT_ALONG_M) {
+                let theta = rotation_to(position, heading, toward);
+                if theta.abs() >= self.cues.config().theta2_rad {
+                    out.cue = self.cues.steer_predicted(theta, t_s);
+                    if out.cue != Cue::Straight {
+                        return None;
+                    }
+                }
+            }
+            return Some(StopReason::MapUnknownAhead);
+        };
+        out.waypoint = Some(w);
+        out.cue = self
+            .cues
+            .steer_predicted(rotation_to(position, heading, w.at), t_s);
+        // Walking on into something close is what the alert is for; turning
+        // away from it is not stopped. The walking line is the one the user
+        // will face once the turns already cued have run out.
+        let walking = heading + self.cues.pending_rotation(t_s);
+        if out.cue == Cue::Straight
+            && self.obstacle_ahead(position, Vector2::new(walking.cos(), walking.sin()))
+        {
+            self.alert_until_s = t_s + self.config.alert_hold_s;
+            return Some(StopReason::ObstacleAhead);
+        }
+        None
+    }
+
+    /// The stall check: Straight for [`STALL_S`] without moving
+    /// [`STALL_MOVE_M`] means something blocks the way that the map does
+    /// not show in front (the user stands against it): the cue is Stop &
+    /// Scan, held like a proximity alert, never a Straight that goes
+    /// nowhere.
+    fn stalled(&mut self, t_s: f64, position: Vector2<f64>, cue: Cue) -> Option<StopReason> {
+        if cue != Cue::Straight {
+            self.straight_since = None;
+            return None;
+        }
+        let (since, from) = *self.straight_since.get_or_insert((t_s, position));
+        if (position - from).norm() > STALL_MOVE_M {
+            self.straight_since = Some((t_s, position));
+            return None;
+        }
+        if t_s - since < STALL_S {
+            return None;
+        }
+        self.straight_since = None;
+        self.alert_until_s = t_s + self.config.alert_hold_s;
+        Some(StopReason::ObstacleAhead)
+    }
+
+    /// The centre of the path cell `along_m` metres along the path (its end
+    /// if shorter).
+    fn path_direction_point(&self, along_m: f64) -> Option<Vector2<f64>> {
+        let cells = (along_m / self.gtm.cell_m()).round() as usize;
+        let k = cells.min(self.path.len().checked_sub(1)?);
+        (k > 0).then(|| self.gtm.centre(self.path[k]))
+    }
+
+    /// Whether a known obstacle lies ahead of the body within the proximity
+    /// distance, in a corridor of `alert_half_width` of the body radius
+    /// (things the body would meet head-on, not walls it walks beside).
+    fn obstacle_ahead(&self, position: Vector2<f64>, forward: Vector2<f64>) -> bool {
+        let n = forward.norm();
+        if n < 1e-6 {
+            return false;
+        }
+        let f = forward / n;
+        let left = Vector2::new(-f.y, f.x);
+        let cell = self.gtm.cell_m();
+        let r = self.config.body_radius_m;
+        let reach = r + self.config.proximity_m;
+        let steps_f = (reach / (0.5 * cell)).ceil() as i64;
+        let steps_l = (ALERT_HALF_WIDTH * r / (0.5 * cell)).floor() as i64;
+        for a in 1..=steps_f {
+            for b in -steps_l..=steps_l {
+                let p = position + f * (a as f64 * 0.5 * cell) + left * (b as f64 * 0.5 * cell);
+                if let Some((i, j)) = self.gtm.cell_of(p)
+                    && self.gtm.state(i, j) == CellState::NonTraversable
+                {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+}
+
+/// Straight for this long without moving means blocked, s (a walking
+/// person covers a metre in that time).
+const STALL_S: f64 = 1.5;
+
+/// Movement that is not a stall, m.
+const STALL_MOVE_M: f64 = 0.15;
+
+/// How far along the path the user is turned to face when nothing ahead is
+/// confirmed yet, m.
+const ORIENT_ALONG_M: f64 = 1.5;
+
+/// Half-width of the proximity alert's corridor, as a fraction of the body
+/// radius: an obstacle this far to the side of the walking line is met by
+/// the body's front, not grazed by its side.
+const ALERT_HALF_WIDTH: f64 = 0.8;
+
+fn ms(a: Instant, b: Instant) -> f64 {
+    (b - a).as_secs_f64() * 1e3
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::world_from_camera;
+
+    fn blank(k: &Intrinsics) -> (Vec<u8>, Vec<u16>) {
+        (vec![0; 3 * k.pixel_count()], vec![0; k.pixel_count()])
+    }
+
+    fn navigator() -> (Navigator, Intrinsics, Isometry3<f64>) {
+        let k = Intrinsics::simulated_fr1();
+        let pose = world_from_camera(Vector3::new(5.0, 5.0, 1.6), 0.0, 15f64.to_radians(), 0.0);
+        (
+            Navigator::new(NavigatorConfig::default(), k, [20.0, 10.0], pose),
+            k,
+            pose,
+        )
+    }
+
+    #[test]
+    fn without_a_goal_or_a_pose_the_cue_is_stop_and_scan_with_the_reason() {
+        let (mut nav, k, _) = navigator();
+        let (rgb, depth) = blank(&k);
+        let frame = NavFrame {
+            t_s: 0.0,
+            rgb: &rgb,
+            depth: &depth,
+            depth_scale: 5000.0,
+            gyro_cur_from_prev: None,
+            pose_override: None,
+        };
+        // A blank image has no features: tracking is lost, and says so.
+        let out = nav.step(&frame);
+        assert_eq!(out.tracking, TrackingState::Lost);
+        assert_eq!(
+            (out.cue, out.stop),
+            (Cue::StopScan, Some(StopReason::TrackingLost))
+        );
+        nav.set_goal(Vector2::new(15.0, 5.0));
+        let out = nav.step(&NavFrame {
+            t_s: 0.033,
+            ..frame
+        });
+        assert_eq!(
+            (out.cue, out.stop),
+            (Cue::StopScan, Some(StopReason::TrackingLost))
+        );
+        assert_eq!(nav.global_map().updates(), 0, "lost frames are not mapped");
+    }
+
+    #[test]
+    fn a_camera_that_sees_nothing_never_says_straight() {
+        // The pose is known but the depth is empty (a covered or broken
+        // camera): the plan goes through unknown cells, and no waypoint is
+        // confirmed, so the cue is Stop & Scan, not a direction.
+        let (mut nav, k, pose) = navigator();
+        let (rgb, depth) = blank(&k);
+        nav.set_goal(Vector2::new(15.0, 5.0));
+        for i in 0..30 {
+            let out = nav.step(&NavFrame {
+                t_s: i as f64 / 30.0,
+                rgb: &rgb,
+                depth: &depth,
+                depth_scale: 5000.0,
+                gyro_cur_from_prev: None,
+                pose_override: Some(pose),
+            });
+            assert!(out.path_cost_m.is_some(), "unknown cells are passable");
+            assert_eq!(
+                (out.cue, out.stop),
+                (Cue::StopScan, Some(StopReason::MapUnknownAhead)),
+                "frame {i}"
+            );
+        }
+    }
+
+    #[test]
+    fn at_the_goal_the_cue_is_arrived() {
+        let (mut nav, k, pose) = navigator();
+        let (rgb, depth) = blank(&k);
+        nav.set_goal(Vector2::new(5.3, 5.2));
+        let out = nav.step(&NavFrame {
+            t_s: 0.0,
+            rgb: &rgb,
+            depth: &depth,
+            depth_scale: 5000.0,
+            gyro_cur_from_prev: None,
+            pose_override: Some(pose),
+        });
+        assert_eq!((out.cue, out.stop), (Cue::Arrived, None));
+    }
+}

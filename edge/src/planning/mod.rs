@@ -1,0 +1,10 @@
+//! Path planning on the global traversability map (the paper's Section
+//! 3.4): exact grid costs ([`cost`]), incremental D* Lite ([`dstar_lite`]),
+//! the ASCII grid planner of `wayfinder-edge plan` ([`ascii_grid`]) and
+//! waypoint selection ([`waypoint`]).
+
+pub mod ascii_grid;
+pub mod cost;
+pub mod dstar_lite;
+pub mod waypoint;
+pub mod weights;

@@ -1,0 +1,471 @@
+//! Waypoint selection, the paper's equations (4)-(5) and Fig. 7: instead of
+//! following the D* Lite path cell by cell (which flickers as the map
+//! changes), the user is steered to a waypoint W that is confirmed
+//! traversable and kept away from obstacles.
+//!
+//! - D1: the furthest cell of the path directly visible (a straight line
+//!   over traversable, unblocked cells) from the user;
+//! - D2: the furthest path cell after D1 directly visible from D1;
+//! - W = argmin over cells C within `search_radius_m` of D1 (traversable,
+//!   unblocked, visible from the user) of
+//!   `f(C) = w1 (d(C, D1) + d(C, D2)) + w2 CF(C)` (equation 5), with CF the
+//!   chamfer distance in metres (capped) and `w2 < 0`, so that the clearance
+//!   term pushes the waypoint away from obstacles. W is always a known
+//!   traversable cell; when there is none, the map ahead is unknown.
+//!
+//! The waypoint is kept until one of the paper's triggers fires: the user
+//! moved or turned more than a threshold since it was chosen, it is no
+//! longer visible, or the user reached its vicinity.
+//!
+//! Visibility near the user: the glass-mounted camera, pitched down, does not
+//! see the floor nearer than about 2 m ahead, so cells next to the user are
+//! often unknown though walked over seconds ago. Unknown (never blocked)
+//! cells within `blind_radius_m` of the user count as visible; known
+//! obstacles, inflated, always block.
+//!
+//! Frame: the global map (cells, and metres in the building frame).
+
+use nalgebra::Vector2;
+use wayfinder_api::CellState;
+
+use super::dstar_lite::CellWeights;
+use super::weights::PlanningWeights;
+use crate::mapping::chamfer::ChamferMap;
+use crate::mapping::global_map::GlobalMap;
+use crate::sim::imu::wrap_angle;
+
+/// Waypoint settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WaypointConfig {
+    /// Equation (5)'s w1 (per metre of detour).
+    pub w1: f64,
+    /// Equation (5)'s w2 (per metre of clearance; negative: more clearance
+    /// is better).
+    pub w2: f64,
+    /// Search radius around D1, m.
+    pub search_radius_m: f64,
+    /// Path cells further than this along the path are not considered for
+    /// D1/D2 (the map ends at the sensor's range anyway), m.
+    pub lookahead_m: f64,
+    /// Unknown cells this close to the user count as visible, m.
+    pub blind_radius_m: f64,
+    /// Re-select after moving this far, m.
+    pub update_motion_m: f64,
+    /// Re-select after turning this much, rad.
+    pub update_rotation_rad: f64,
+    /// Re-select within this distance of the waypoint, m.
+    pub reached_m: f64,
+}
+
+impl Default for WaypointConfig {
+    fn default() -> Self {
+        WaypointConfig {
+            w1: 1.0,
+            w2: -1.5,
+            search_radius_m: 0.5,
+            lookahead_m: 8.0,
+            blind_radius_m: 2.0,
+            update_motion_m: 0.5,
+            update_rotation_rad: 30f64.to_radians(),
+            reached_m: 0.4,
+        }
+    }
+}
+
+/// A chosen waypoint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Waypoint {
+    /// Its cell.
+    pub cell: (usize, usize),
+    /// Its centre, m.
+    pub at: Vector2<f64>,
+    /// D1 and D2, cells.
+    pub d1: (usize, usize),
+    /// D2.
+    pub d2: (usize, usize),
+}
+
+/// Why the waypoint changed (or did not).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Selection {
+    /// The current waypoint stands.
+    Kept,
+    /// A new waypoint was chosen.
+    New,
+    /// No path cell is visible: the map ahead is unknown.
+    NoneVisible,
+}
+
+/// The map layers the selector reads.
+#[derive(Debug, Clone, Copy)]
+pub struct MapView<'a> {
+    /// The global map.
+    pub gtm: &'a GlobalMap,
+    /// Its chamfer distances.
+    pub chamfer: &'a ChamferMap,
+    /// The planner's weights (blocked cells).
+    pub weights: &'a PlanningWeights,
+}
+
+impl MapView<'_> {
+    /// Whether a straight line from `a` to `b` crosses only cells the user
+    /// may walk: unblocked and traversable, or unknown within the blind
+    /// radius of `user`. Cells are visited as a supercover (every cell the
+    /// segment touches), so no diagonal squeezes between two obstacles.
+    pub fn visible(
+        &self,
+        a: (usize, usize),
+        b: (usize, usize),
+        user: Vector2<f64>,
+        blind_radius_m: f64,
+    ) -> bool {
+        let cell_m = self.gtm.cell_m();
+        let ok = |i: i64, j: i64| -> bool {
+            if i < 0 || j < 0 {
+                return false;
+            }
+            let (i, j) = (i as usize, j as usize);
+            if i >= self.weights.width()
+                || j >= self.weights.height()
+                || self.weights.is_blocked(i, j)
+            {
+                return false;
+            }
+            match self.gtm.state(i, j) {
+                CellState::Traversable => true,
+                CellState::NonTraversable => false,
+                CellState::Unknown => {
+                    let c = Vector2::new((i as f64 + 0.5) * cell_m, (j as f64 + 0.5) * cell_m);
+                    (c - user).norm() <= blind_radius_m
+                }
+            }
+        };
+        let (mut i, mut j) = (a.0 as i64, a.1 as i64);
+        let (bi, bj) = (b.0 as i64, b.1 as i64);
+        let (di, dj) = ((bi - i).abs(), -(bj - j).abs());
+        let (si, sj) = (if bi > i { 1 } else { -1 }, if bj > j { 1 } else { -1 });
+        let mut err = di + dj;
+        loop {
+            if !ok(i, j) {
+                return false;
+            }
+            if i == bi && j == bj {
+                return true;
+            }
+            let e2 = 2 * err;
+            let step_i = e2 >= dj;
+            let step_j = e2 <= di;
+            if step_i && step_j {
+                // A corner crossing: both side cells must be walkable too.
+                if !ok(i + si, j) || !ok(i, j + sj) {
+                    return false;
+                }
+            }
+            if step_i {
+                err += dj;
+                i += si;
+            }
+            if step_j {
+                err += di;
+                j += sj;
+            }
+        }
+    }
+}
+
+/// The waypoint selector.
+#[derive(Debug, Clone)]
+pub struct WaypointSelector {
+    config: WaypointConfig,
+    current: Option<Waypoint>,
+    chosen_at: (Vector2<f64>, f64),
+}
+
+impl WaypointSelector {
+    /// A selector with no waypoint.
+    pub fn new(config: WaypointConfig) -> WaypointSelector {
+        WaypointSelector {
+            config,
+            current: None,
+            chosen_at: (Vector2::zeros(), 0.0),
+        }
+    }
+
+    /// Settings.
+    pub fn config(&self) -> &WaypointConfig {
+        &self.config
+    }
+
+    /// The current waypoint.
+    pub fn current(&self) -> Option<Waypoint> {
+        self.current
+    }
+
+    /// Forgets the waypoint (new goal, relocalisation).
+    pub fn clear(&mut self) {
+        self.current = None;
+    }
+
+    /// Keeps or replaces the waypoint for a user at `position` facing
+    /// `heading_rad`, given the current D* Lite path (user's cell first).
+    pub fn select(
+        &mut self,
+        map: &MapView,
+        path: &[(usize, usize)],
+        position: Vector2<f64>,
+        heading_rad: f64,
+    ) -> Selection {
+        let Some(&here) = path.first() else {
+            self.current = None;
+            return Selection::NoneVisible;
+        };
+        let c = self.config;
+        if let Some(w) = self.current {
+            let moved = (position - self.chosen_at.0).norm();
+            let turned = wrap_angle(heading_rad - self.chosen_at.1).abs();
+            let near = (position - w.at).norm() <= c.reached_m;
+            let goal_reached = path.len() == 1;
+            if moved < c.update_motion_m
+                && turned < c.update_rotation_rad
+                && !near
+                && !goal_reached
+                && map.visible(here, w.cell, position, c.blind_radius_m)
+            {
+                return Selection::Kept;
+            }
+        }
+        match self.choose(map, path, position) {
+            Some(w) => {
+                self.current = Some(w);
+                self.chosen_at = (position, heading_rad);
+                Selection::New
+            }
+            None => {
+                self.current = None;
+                Selection::NoneVisible
+            }
+        }
+    }
+
+    fn choose(
+        &self,
+        map: &MapView,
+        path: &[(usize, usize)],
+        user: Vector2<f64>,
+    ) -> Option<Waypoint> {
+        let c = self.config;
+        let cell_m = map.gtm.cell_m();
+        let blind = c.blind_radius_m;
+        let max_cells = (c.lookahead_m / cell_m) as usize;
+        let here = path[0];
+        let horizon = path.len().min(max_cells + 1);
+        // D1: the furthest visible path cell (visibility need not be
+        // monotone along the path, so every cell up to the horizon is tried).
+        let k1 = (1..horizon)
+            .rev()
+            .find(|&k| map.visible(here, path[k], user, blind))?;
+        let d1 = path[k1];
+        let k2 = (k1..horizon)
+            .rev()
+            .find(|&k| map.visible(d1, path[k], user, blind))
+            .unwrap_or(k1);
+        let d2 = path[k2];
+        let r = (c.search_radius_m / cell_m).round() as i64;
+        let centre = |cell: (usize, usize)| map.gtm.centre(cell);
+        let (p1, p2) = (centre(d1), centre(d2));
+        let mut best: Option<(f64, (usize, usize))> = None;
+        for dj in -r..=r {
+            for di in -r..=r {
+                if di * di + dj * dj > r * r {
+                    continue;
+                }
+                let (i, j) = (d1.0 as i64 + di, d1.1 as i64 + dj);
+                if i < 0 || j < 0 || i as usize >= map.gtm.width() || j as usize >= map.gtm.height()
+                {
+                    continue;
+                }
+                let cell = (i as usize, j as usize);
+                // The waypoint itself is always known floor: a camera that
+                // sees nothing must not lead the user into the blind zone.
+                if map.weights.is_blocked(cell.0, cell.1)
+                    || map.gtm.state(cell.0, cell.1) != CellState::Traversable
+                {
+                    continue;
+                }
+                let p = centre(cell);
+                let cf = map.chamfer.metres(cell.0, cell.1, cell_m);
+                let f = c.w1 * ((p - p1).norm() + (p - p2).norm()) + c.w2 * cf;
+                // Ties: the first in scan order (deterministic).
+                if best.is_some_and(|(bf, _)| f >= bf) {
+                    continue;
+                }
+                if !map.visible(here, cell, user, blind) {
+                    continue;
+                }
+                best = Some((f, cell));
+            }
+        }
+        let (_, cell) = best?;
+        Some(Waypoint {
+            cell,
+            at: centre(cell),
+            d1,
+            d2,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mapping::global_map::GlobalMap;
+    use crate::planning::weights::WeightConfig;
+    use wayfinder_api::FusionRule;
+
+    /// A known map from a picture ('#' obstacle, '.' floor, ' ' unknown),
+    /// first line the top row; each character is 4 x 4 cells (20 cm).
+    fn map_from(picture: &[&str]) -> (GlobalMap, ChamferMap, PlanningWeights) {
+        let h = picture.len();
+        let w = picture[0].len();
+        let mut gtm = GlobalMap::new(w as f64 * 0.2, h as f64 * 0.2, 0.05, FusionRule::default());
+        gtm.begin_update();
+        for (row, line) in picture.iter().enumerate() {
+            let y = h - 1 - row;
+            for (x, ch) in line.chars().enumerate() {
+                let (obs, n) = match ch {
+                    '#' => (gtm.rule().hit, 10),
+                    '.' => (gtm.rule().miss, 30),
+                    _ => continue,
+                };
+                for j in 4 * y..4 * y + 4 {
+                    for i in 4 * x..4 * x + 4 {
+                        for _ in 0..n {
+                            gtm.observe(i, j, obs);
+                        }
+                    }
+                }
+            }
+        }
+        let weights = PlanningWeights::new(WeightConfig::default(), &gtm);
+        let mut chamfer = ChamferMap::new(&gtm, weights.needed_chamfer_cells());
+        chamfer.update(&gtm);
+        let mut weights = weights;
+        weights.update(&gtm, &chamfer);
+        (gtm, chamfer, weights)
+    }
+
+    #[test]
+    fn walls_block_sight_and_unknown_is_visible_only_near_the_user() {
+        let (gtm, chamfer, weights) = map_from(&[
+            "....................", //
+            "....................", //
+            "..........#.........", //
+            "..........#.........", //
+            "..........#.........", //
+            "....................", //
+            "....................", //
+            "                    ", //
+        ]);
+        let map = MapView {
+            gtm: &gtm,
+            chamfer: &chamfer,
+            weights: &weights,
+        };
+        let user = Vector2::new(0.5, 0.7);
+        let here = gtm.cell_of(user).expect("inside");
+        // Straight across the wall: blocked.
+        let beyond = gtm.cell_of(Vector2::new(3.5, 0.7)).expect("inside");
+        assert!(!map.visible(here, beyond, user, 2.0));
+        // Along the free row below the wall: visible.
+        let below = gtm.cell_of(Vector2::new(3.5, 0.3)).expect("inside");
+        assert!(map.visible(
+            gtm.cell_of(Vector2::new(0.5, 0.3)).expect("inside"),
+            below,
+            user,
+            2.0
+        ));
+        // Unknown bottom row: visible near the user only.
+        let near = gtm.cell_of(Vector2::new(0.9, 0.1)).expect("inside");
+        let far = gtm.cell_of(Vector2::new(3.9, 0.1)).expect("inside");
+        let start = gtm.cell_of(Vector2::new(0.5, 0.1)).expect("inside");
+        assert!(map.visible(start, near, user, 2.0));
+        assert!(!map.visible(start, far, user, 2.0));
+    }
+
+    #[test]
+    fn the_waypoint_is_the_furthest_visible_cell_pulled_away_from_walls() {
+        // A corridor turning up: the path runs along the bottom then up the
+        // right side.
+        let (gtm, chamfer, weights) = map_from(&[
+            "##########.....#####", //
+            "##########.....#####", //
+            "##########.....#####", //
+            "##########.....#####", //
+            "...............#####", //
+            "...............#####", //
+            "...............#####", //
+            "...............#####", //
+            "...............#####", //
+            "####################", //
+        ]);
+        let map = MapView {
+            gtm: &gtm,
+            chamfer: &chamfer,
+            weights: &weights,
+        };
+        // The corridor's middle is y = 0.7 m; the side corridor's x = 2.5 m.
+        let user = Vector2::new(0.3, 0.7);
+        let here = gtm.cell_of(user).expect("inside");
+        let mut path = Vec::new();
+        for i in here.0..=50 {
+            path.push((i, here.1));
+        }
+        for j in here.1 + 1..=38 {
+            path.push((50, j));
+        }
+        let mut sel = WaypointSelector::new(WaypointConfig::default());
+        assert_eq!(sel.select(&map, &path, user, 0.0), Selection::New);
+        let w = sel.current().expect("chosen");
+        // D1 is the corner region (furthest visible along the path), not a
+        // cell up the side corridor, which the wall hides.
+        assert!(w.d1.0 == 50 && w.d1.1 < 30, "D1 {:?}", w.d1);
+        assert!(
+            w.d2.1 > w.d1.1,
+            "D2 {:?} further up than D1 {:?}",
+            w.d2,
+            w.d1
+        );
+        // W keeps clear of walls: at least 0.3 m (inflation) from any.
+        assert!(chamfer.metres(w.cell.0, w.cell.1, 0.05) >= 0.3);
+        assert!(map.visible(here, w.cell, user, 2.0));
+        // Standing still: kept. Moving 0.6 m: re-chosen.
+        assert_eq!(sel.select(&map, &path, user, 0.0), Selection::Kept);
+        let moved = user + Vector2::new(0.6, 0.0);
+        let here2 = gtm.cell_of(moved).expect("inside");
+        let i0 = path.iter().position(|&c| c == here2).expect("on path");
+        assert_eq!(sel.select(&map, &path[i0..], moved, 0.0), Selection::New);
+        // Turning 40 degrees on the spot: re-chosen.
+        assert_eq!(sel.select(&map, &path[i0..], moved, 0.7), Selection::New);
+    }
+
+    #[test]
+    fn nothing_visible_says_so() {
+        let (gtm, chamfer, weights) = map_from(&["                    "; 20]);
+        let map = MapView {
+            gtm: &gtm,
+            chamfer: &chamfer,
+            weights: &weights,
+        };
+        let user = Vector2::new(0.5, 0.5);
+        let here = gtm.cell_of(user).expect("inside");
+        // A path heading 3 m away through unknown cells: beyond the blind
+        // radius nothing is confirmed, but the part within it is.
+        let path: Vec<_> = (here.0..here.0 + 60).map(|i| (i, here.1)).collect();
+        let mut sel = WaypointSelector::new(WaypointConfig {
+            blind_radius_m: 0.0,
+            ..WaypointConfig::default()
+        });
+        assert_eq!(sel.select(&map, &path, user, 0.0), Selection::NoneVisible);
+        assert_eq!(sel.current(), None);
+    }
+}

@@ -1,0 +1,185 @@
+//! The planner's view of the global map: one integer weight per cell, from
+//! the cell's state and its chamfer distance to obstacles, kept up to date
+//! incrementally and reporting which cells changed (for D* Lite).
+//!
+//! - blocked (0): within `inflation_m` of a non-traversable cell (the body
+//!   radius plus a margin: obstacles are inflated so that a path of cell
+//!   centres keeps the body clear);
+//! - 1: known free floor;
+//! - `unknown_weight`: not yet seen (passable at a higher cost, so the plan
+//!   can go where the camera has not looked yet, preferring known floor);
+//! - plus up to `near_extra` closer than `clearance_m` to an obstacle,
+//!   growing linearly from 0 at `clearance_m` to `near_extra` at the
+//!   inflation radius, so paths keep to the middle of corridors instead of
+//!   grazing walls at the inflation distance.
+//!
+//! Frame: the global map's cells.
+
+use wayfinder_api::CellState;
+
+use super::dstar_lite::CellWeights;
+use crate::mapping::chamfer::{ChamferMap, UNITS_PER_CELL};
+use crate::mapping::global_map::GlobalMap;
+use crate::mapping::tiled_grid::TiledGrid;
+
+/// Weighting settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WeightConfig {
+    /// Obstacle inflation, m: the user's body radius (0.25 m) plus 5 cm for
+    /// the cell size and pose error. More would close 0.9 m corridors and
+    /// doors (the free band for the body's centre is 0.9 - 2 x 0.3 = 0.3 m
+    /// wide); the proximity alert watches 80 % of the body's width, so a
+    /// path at the inflation distance leaves it 10 cm of slack.
+    pub inflation_m: f64,
+    /// Cells nearer than this to an obstacle cost more, m (a blind user
+    /// walking on cues wanders by tens of centimetres: 0.8 m keeps a 2 m
+    /// corridor's path in its middle).
+    pub clearance_m: f64,
+    /// Extra weight at the inflation radius.
+    pub near_extra: u8,
+    /// Weight of unknown cells.
+    pub unknown_weight: u8,
+}
+
+impl Default for WeightConfig {
+    fn default() -> Self {
+        WeightConfig {
+            inflation_m: 0.30,
+            clearance_m: 0.8,
+            near_extra: 4,
+            unknown_weight: 3,
+        }
+    }
+}
+
+/// The weight grid.
+#[derive(Debug, Clone)]
+pub struct PlanningWeights {
+    config: WeightConfig,
+    inflation_units: u16,
+    clearance_units: u16,
+    weights: TiledGrid<u8>,
+    changed: Vec<(usize, usize)>,
+}
+
+impl PlanningWeights {
+    /// Weights for a map with no observations yet (every cell unknown).
+    pub fn new(config: WeightConfig, gtm: &GlobalMap) -> PlanningWeights {
+        let units = |m: f64| (m / gtm.cell_m() * UNITS_PER_CELL as f64).ceil() as u16;
+        PlanningWeights {
+            config,
+            inflation_units: units(config.inflation_m),
+            clearance_units: units(config.clearance_m),
+            weights: TiledGrid::new(gtm.width(), gtm.height(), config.unknown_weight),
+            changed: Vec::with_capacity(1 << 14),
+        }
+    }
+
+    /// Settings.
+    pub fn config(&self) -> &WeightConfig {
+        &self.config
+    }
+
+    /// The chamfer distance the map needs to hold, cells.
+    pub fn needed_chamfer_cells(&self) -> u16 {
+        self.clearance_units.div_ceil(UNITS_PER_CELL) + 1
+    }
+
+    /// The weight a cell should have.
+    #[inline]
+    pub fn weight_of(&self, gtm: &GlobalMap, chamfer: &ChamferMap, i: usize, j: usize) -> u8 {
+        let d = chamfer.units(i, j);
+        if d < self.inflation_units {
+            return 0;
+        }
+        let base = match gtm.state(i, j) {
+            CellState::Traversable => 1,
+            CellState::Unknown => self.config.unknown_weight,
+            CellState::NonTraversable => return 0,
+        };
+        if d < self.clearance_units {
+            let span = (self.clearance_units - self.inflation_units).max(1) as u32;
+            let extra =
+                (self.config.near_extra as u32 * (self.clearance_units - d) as u32).div_ceil(span);
+            base + extra as u8
+        } else {
+            base
+        }
+    }
+
+    /// Whether a cell is blocked (an obstacle or within the inflation).
+    #[inline]
+    pub fn is_blocked(&self, i: usize, j: usize) -> bool {
+        self.weights.get(i, j) == 0
+    }
+
+    /// Re-weighs the cells the last map update touched; [`changed`] lists
+    /// those whose weight changed.
+    ///
+    /// [`changed`]: PlanningWeights::changed
+    pub fn update(&mut self, gtm: &GlobalMap, chamfer: &ChamferMap) {
+        self.changed.clear();
+        for &(i, j) in gtm.changed().iter().chain(chamfer.changed()) {
+            let w = self.weight_of(gtm, chamfer, i, j);
+            if self.weights.get(i, j) != w {
+                self.weights.set(i, j, w);
+                self.changed.push((i, j));
+            }
+        }
+    }
+
+    /// Cells whose weight changed in the last update.
+    pub fn changed(&self) -> &[(usize, usize)] {
+        &self.changed
+    }
+}
+
+impl CellWeights for PlanningWeights {
+    fn width(&self) -> usize {
+        self.weights.width()
+    }
+    fn height(&self) -> usize {
+        self.weights.height()
+    }
+    #[inline]
+    fn weight(&self, i: usize, j: usize) -> u8 {
+        self.weights.get(i, j)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wayfinder_api::FusionRule;
+
+    #[test]
+    fn obstacles_are_inflated_and_free_floor_is_cheapest() {
+        let mut gtm = GlobalMap::new(4.0, 4.0, 0.05, FusionRule::default());
+        let w0 = PlanningWeights::new(WeightConfig::default(), &gtm);
+        let mut chamfer = ChamferMap::new(&gtm, w0.needed_chamfer_cells());
+        let mut w = w0;
+        gtm.begin_update();
+        for _ in 0..10 {
+            gtm.observe(40, 40, gtm.rule().hit);
+        }
+        for i in 0..80 {
+            for _ in 0..20 {
+                gtm.observe(i, 20, gtm.rule().miss);
+            }
+        }
+        chamfer.update(&gtm);
+        w.update(&gtm, &chamfer);
+        assert_eq!(w.weight(40, 40), 0);
+        // 0.25 m away: inside the 0.30 m inflation.
+        assert_eq!(w.weight(45, 40), 0);
+        // 0.40 m away, unknown and near: 3 + ceil(4 (48 - 24) / (48 - 18)).
+        assert_eq!(w.weight(48, 40), 3 + 4);
+        // 0.70 m away: 3 + ceil(4 * 6 / 30) = 3 + 1; 0.8 m: no extra.
+        assert_eq!(w.weight(54, 40), 3 + 1);
+        assert_eq!(w.weight(56, 40), 3);
+        // Known floor far from obstacles: 1; unknown: 3.
+        assert_eq!(w.weight(5, 20), 1);
+        assert_eq!(w.weight(5, 60), 3);
+        assert!(w.changed().contains(&(45, 40)));
+    }
+}

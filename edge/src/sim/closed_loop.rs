@@ -1,0 +1,712 @@
+//! The closed loop of issue 4: rendered frames and IMU samples go through the
+//! real pipeline ([`Navigator`]), its cues drive the simulated walker, and
+//! the run is measured as the paper's Section 4 measured its subjects.
+//!
+//! Honesty: the pipeline sees only rendered RGB-D frames, IMU samples, the
+//! level's size and the two POIs' positions, never the building's geometry.
+//! With [`PoseSource::Truth`] the odometry's output is replaced by the true
+//! camera pose and nothing else changes. The ground truth (the scene, the
+//! free-space shortest path, the occupancy grid) is used only to move the
+//! walker, to detect collisions and to score the run.
+//!
+//! Timing: the body runs at [`TICK_HZ`], the camera and pipeline at
+//! [`CAMERA_HZ`]; the pipeline's time per frame excludes rendering.
+
+use anyhow::{Context, Result, bail};
+use nalgebra::{Vector2, Vector3};
+use serde::Serialize;
+use wayfinder_api::{CellState, Cue};
+
+use super::ground_truth::{BODY_BAND_M, OccupancyGrid};
+use super::imu::{ImuParams, ImuSimulator};
+use super::recording::{CAMERA_HZ, STAND_S, TICK_HZ, scripted_path};
+use super::render::{RenderSettings, Renderer, RgbdFrame};
+use super::scene::LevelScene;
+use super::walker::{Walker, WalkerParams};
+use crate::camera::Intrinsics;
+use crate::guidance::StopReason;
+use crate::initialisation::{InitConfig, InitInput, initialise, mean};
+use crate::navigator::{NavFrame, NavOutput, NavTimes, Navigator, NavigatorConfig};
+use crate::odometry::{TrackingState, integrate_gyro};
+
+/// Frames the initialisation may try (3 s: a head sweep) before the run
+/// fails.
+const INIT_ATTEMPTS: usize = 90;
+
+/// Where the pipeline's pose comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PoseSource {
+    /// The visual odometry (the product).
+    Estimated,
+    /// The true camera pose (isolates mapping and guidance from odometry).
+    Truth,
+}
+
+/// Who guides the walker.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Guide {
+    /// The Wayfinder pipeline's cues.
+    System,
+    /// A long cane only (the baseline of the paper's Section 4.1).
+    Cane,
+}
+
+/// Settings of one run.
+#[derive(Debug, Clone)]
+pub struct SimulateOptions {
+    /// Seed of all noise and of the start heading.
+    pub seed: u64,
+    /// Pose source.
+    pub pose: PoseSource,
+    /// Guide.
+    pub guide: Guide,
+    /// The walker.
+    pub walker: WalkerParams,
+    /// The camera.
+    pub intrinsics: Intrinsics,
+    /// The IMU.
+    pub imu: ImuParams,
+    /// The pipeline.
+    pub navigator: NavigatorConfig,
+    /// Keep every frame's record (for the map picture and the report's
+    /// trajectory).
+    pub keep_trace: bool,
+}
+
+impl Default for SimulateOptions {
+    fn default() -> Self {
+        SimulateOptions {
+            seed: 1,
+            pose: PoseSource::Estimated,
+            guide: Guide::System,
+            walker: WalkerParams::default(),
+            intrinsics: Intrinsics::simulated_fr1(),
+            imu: ImuParams::default(),
+            navigator: NavigatorConfig::default(),
+            keep_trace: true,
+        }
+    }
+}
+
+/// Median and 99th percentile, ms.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Quantiles {
+    /// Median.
+    pub median: f64,
+    /// 99th percentile.
+    pub p99: f64,
+}
+
+impl Quantiles {
+    /// Of a sample (empty: zeros).
+    pub fn of(values: &[f64]) -> Quantiles {
+        let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+        if v.is_empty() {
+            return Quantiles::default();
+        }
+        v.sort_by(f64::total_cmp);
+        let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+        Quantiles {
+            median: q(0.5),
+            p99: q(0.99),
+        }
+    }
+}
+
+/// Map quality against the ground-truth grid, near the walked path.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct MapQuality {
+    /// Obstacle surface cells within 3 m of the walked path (cells of the
+    /// ground-truth grid with a free 4-neighbour).
+    pub obstacle_cells: usize,
+    /// Of those, the fraction the map marks non-traversable (within one
+    /// cell: pose error).
+    pub obstacle_found: f64,
+    /// Free cells within 3 m of the path (more than one cell from any
+    /// obstacle) that the map has classified.
+    pub free_cells: usize,
+    /// Of those, the fraction the map marks non-traversable.
+    pub free_marked_occupied: f64,
+}
+
+/// One frame of the trace.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct TraceFrame {
+    /// Time, s.
+    pub t_s: f64,
+    /// True floor position, m.
+    pub truth: [f64; 2],
+    /// Estimated floor position, m.
+    pub estimate: [f64; 2],
+    /// The cue given.
+    pub cue: Cue,
+    /// Why, if Stop & Scan.
+    pub stop: Option<StopReason>,
+    /// The waypoint, m.
+    pub waypoint: Option<[f64; 2]>,
+}
+
+/// What a run did (the report of `wayfinder-edge simulate`).
+#[derive(Debug, Clone, Serialize)]
+pub struct SimulationReport {
+    /// Building name.
+    pub building: String,
+    /// Start POI.
+    pub from: String,
+    /// Goal POI.
+    pub to: String,
+    /// Seed.
+    pub seed: u64,
+    /// Pose source.
+    pub pose: PoseSource,
+    /// Guide.
+    pub guide: Guide,
+    /// The system said Arrived with the walker truly within 0.5 m of the
+    /// goal (cane: the walker reached 0.5 m of it).
+    pub arrived: bool,
+    /// True distance to the goal at the end, m.
+    pub final_distance_m: f64,
+    /// Collisions (contacts with anything between floor and 1.8 m).
+    pub collisions: u32,
+    /// Time from the first cue to the end, s.
+    pub time_s: f64,
+    /// Time limit, s (3 x shortest / walking speed + 60).
+    pub time_limit_s: f64,
+    /// Distance walked, m.
+    pub path_m: f64,
+    /// Shortest free path for the body, m.
+    pub shortest_m: f64,
+    /// path_m / shortest_m.
+    pub path_ratio: f64,
+    /// path_m / time_s.
+    pub mean_speed_mps: f64,
+    /// Smallest distance between the body's edge and an obstacle, m.
+    pub min_clearance_m: f64,
+    /// Frames processed.
+    pub frames: usize,
+    /// Frames the odometry lost.
+    pub lost_frames: usize,
+    /// Pipeline time per frame (rendering excluded), ms.
+    pub frame_ms: Quantiles,
+    /// Mapping + planning + cue per frame (odometry excluded), ms.
+    pub mapping_planning_cue_ms: Quantiles,
+    /// Per-stage medians (the paper's Fig. 8), ms.
+    pub stages_ms: StageMedians,
+    /// D* Lite expansions per frame.
+    pub planner_expansions: Quantiles,
+    /// Changes of cue.
+    pub cue_changes: usize,
+    /// Cue changes per minute.
+    pub cue_changes_per_min: f64,
+    /// Time under Stop & Scan, s.
+    pub stop_scan_s: f64,
+    /// Stop & Scan time by reason, s.
+    pub stop_scan_by_reason_s: Vec<(StopReason, f64)>,
+    /// Final translation error of the pose used, m.
+    pub final_pose_error_m: f64,
+    /// Map quality near the path.
+    pub map_quality: MapQuality,
+    /// Why the run ended.
+    pub ended: String,
+    /// Per-frame trace (when kept).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub trace: Vec<TraceFrame>,
+}
+
+/// Per-stage medians, ms.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct StageMedians {
+    /// Odometry.
+    pub odometry: f64,
+    /// Voxel grid.
+    pub voxel_map: f64,
+    /// Local traversability.
+    pub traversability: f64,
+    /// Global map.
+    pub global_map: f64,
+    /// Chamfer and weights.
+    pub chamfer: f64,
+    /// D* Lite.
+    pub planning: f64,
+    /// Waypoint and cue.
+    pub guidance: f64,
+}
+
+/// The result of a run: the report and, for pictures, the final pipeline.
+pub struct Simulation {
+    /// The report.
+    pub report: SimulationReport,
+    /// The pipeline at the end (its map), if the system guided.
+    pub navigator: Option<Navigator>,
+}
+
+/// Runs one trial from POI `from` to POI `to` on `level`.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate(
+    building_name: &str,
+    north_deg: f64,
+    level: &LevelScene,
+    from: (&str, Vector2<f64>),
+    to: (&str, Vector2<f64>),
+    opts: &SimulateOptions,
+    progress: &mut dyn FnMut(f64, f64),
+) -> Result<Simulation> {
+    let shortest = scripted_path(level, from.1, to.1)
+        .with_context(|| format!("no walkable path from {:?} to {:?}", from.0, to.0))?;
+    let shortest_m = shortest.length_m;
+    let time_limit_s = 3.0 * shortest_m / opts.walker.walk_speed_mps + 60.0;
+    // The user faces roughly along the way out, give or take 45 degrees.
+    let offset = (splitmix(opts.seed) as f64 / u64::MAX as f64 - 0.5) * 90f64.to_radians();
+    let heading = super::recording::initial_heading(&shortest.points) + offset;
+    let mut walker = Walker::new(opts.walker, from.1, heading, 0.0);
+    let k = opts.intrinsics;
+    let mut renderer = Renderer::new(level, k);
+    let mut imu = ImuSimulator::new(opts.imu, north_deg, opts.seed);
+    let mut frame = RgbdFrame::new(&k);
+    let dt = 1.0 / TICK_HZ as f64;
+    let frame_every = (TICK_HZ / CAMERA_HZ) as u64;
+    let imu_every = (TICK_HZ as f64 / opts.imu.rate_hz).round() as u64;
+    let stand_ticks = (STAND_S * TICK_HZ as f64) as u64;
+    let max_ticks = stand_ticks + (time_limit_s * TICK_HZ as f64) as u64;
+
+    let mut accel = Vec::new();
+    let mut mag = Vec::new();
+    let mut gyro: Vec<(f64, Vector3<f64>)> = Vec::with_capacity(4096);
+    let mut nav: Option<Navigator> = None;
+    let mut frames = 0usize;
+    let mut lost = 0usize;
+    let mut times: Vec<NavTimes> = Vec::new();
+    let mut expansions = Vec::new();
+    let mut trace = Vec::new();
+    let mut last_cue: Option<Cue> = None;
+    let mut cue_changes = 0usize;
+    let mut stop_s = 0.0;
+    let mut stop_by: Vec<(StopReason, f64)> = StopReason::ALL.iter().map(|&r| (r, 0.0)).collect();
+    let mut min_clearance = f64::INFINITY;
+    let mut last_frame_t = 0.0;
+    let mut started_t: Option<f64> = None;
+    let mut last_out: Option<NavOutput> = None;
+    let mut ended = String::from("time limit");
+    let mut said_arrived = false;
+    let mut cane = CaneWalker::new(to.1);
+    let mut init_attempts = 0;
+
+    for tick in 0..max_ticks {
+        let t = tick as f64 * dt;
+        let pose = walker.camera_pose();
+        if tick % imu_every == 0
+            && let Some(s) = imu.push_pose(t, pose)
+        {
+            gyro.push((s.t_s, s.gyro_rps));
+            if tick < stand_ticks {
+                accel.push(s.accel_mps2);
+                mag.push(s.mag_ut);
+            }
+        }
+        if tick >= stand_ticks && tick % frame_every == 0 {
+            if opts.guide == Guide::Cane {
+                // The baseline needs no camera.
+                started_t.get_or_insert(t);
+                frames += 1;
+            } else {
+                renderer.render_into(
+                    &pose,
+                    &RenderSettings {
+                        seed: opts.seed,
+                        frame: frames as u64,
+                        noisy: true,
+                    },
+                    &mut frame,
+                );
+                let depth_scale = super::render::DEPTH_SCALE as f64;
+                if nav.is_none() {
+                    // Initialise from the first frames (floor, gravity, north,
+                    // the start POI), retrying on the next frame on failure.
+                    let input = InitInput {
+                        depth: &frame.depth,
+                        depth_scale,
+                        accel_mps2: mean(&accel),
+                        mag_ut: mean(&mag),
+                        north_deg,
+                        start: from.1,
+                    };
+                    match initialise(&InitConfig::default(), &k, &input) {
+                        Ok(init) => {
+                            let mut n = Navigator::new(
+                                opts.navigator,
+                                k,
+                                level.size_m,
+                                init.world_from_camera,
+                            );
+                            n.set_goal(to.1);
+                            nav = Some(n);
+                        }
+                        Err(e) => {
+                            // The system asks the user to look around (the
+                            // error says what for) and tries again.
+                            walker.give_cue(Cue::StopScan);
+                            init_attempts += 1;
+                            if init_attempts >= INIT_ATTEMPTS {
+                                bail!("initialisation failed on {INIT_ATTEMPTS} frames: {e}");
+                            }
+                        }
+                    }
+                }
+                if let Some(n) = nav.as_mut() {
+                    let gyro_rot = integrate_gyro(&gyro, last_frame_t, t);
+                    let out = n.step(&NavFrame {
+                        t_s: t,
+                        rgb: &frame.rgb,
+                        depth: &frame.depth,
+                        depth_scale,
+                        gyro_cur_from_prev: gyro_rot,
+                        pose_override: (opts.pose == PoseSource::Truth).then_some(pose),
+                    });
+                    started_t.get_or_insert(t);
+                    frames += 1;
+                    if out.tracking == TrackingState::Lost {
+                        lost += 1;
+                    }
+                    times.push(out.times);
+                    expansions.push(out.expanded as f64);
+                    if last_cue != Some(out.cue) {
+                        if last_cue.is_some() {
+                            cue_changes += 1;
+                        }
+                        last_cue = Some(out.cue);
+                    }
+                    if out.cue == Cue::StopScan {
+                        let dt_frame = 1.0 / CAMERA_HZ as f64;
+                        stop_s += dt_frame;
+                        if let Some(r) = out.stop
+                            && let Some(e) = stop_by.iter_mut().find(|e| e.0 == r)
+                        {
+                            e.1 += dt_frame;
+                        }
+                    }
+                    walker.give_cue(out.cue);
+                    if opts.keep_trace {
+                        let est = out.pose.translation.vector;
+                        trace.push(TraceFrame {
+                            t_s: t,
+                            truth: [walker.position.x, walker.position.y],
+                            estimate: [est.x, est.y],
+                            cue: out.cue,
+                            stop: out.stop,
+                            waypoint: out.waypoint.map(|w| [w.at.x, w.at.y]),
+                        });
+                    }
+                    if out.cue == Cue::Arrived {
+                        said_arrived = true;
+                    }
+                    last_out = Some(out);
+                }
+                // Drop gyro samples older than the last frame.
+                let keep = gyro.partition_point(|s| s.0 < t - 0.5);
+                gyro.drain(..keep);
+            }
+            last_frame_t = t;
+            progress(walker.distance_m, shortest_m);
+        }
+        if tick >= stand_ticks {
+            match opts.guide {
+                Guide::System => walker.step_cued(level, dt),
+                Guide::Cane => cane.step(&mut walker, level, dt),
+            }
+            let c =
+                level.clearance(walker.position, BODY_BAND_M, 3.0) - walker.params().body_radius_m;
+            min_clearance = min_clearance.min(c);
+        } else {
+            walker.step_cued(level, dt);
+        }
+        if said_arrived && walker.speed_mps == 0.0 {
+            ended = "arrived".into();
+            break;
+        }
+        if opts.guide == Guide::Cane && (walker.position - to.1).norm() <= 0.5 {
+            ended = "reached the goal".into();
+            break;
+        }
+        if walker.collisions >= 10 {
+            ended = "10 collisions".into();
+            break;
+        }
+    }
+    let final_distance_m = (walker.position - to.1).norm();
+    let time_s = started_t.map_or(0.0, |s| walker.t_s - s);
+    let arrived = match opts.guide {
+        Guide::System => said_arrived && final_distance_m <= 0.5,
+        Guide::Cane => final_distance_m <= 0.5,
+    };
+    let col = |f: fn(&NavTimes) -> f64| Quantiles::of(&times.iter().map(f).collect::<Vec<_>>());
+    let stages_ms = StageMedians {
+        odometry: col(|t| t.odometry_ms).median,
+        voxel_map: col(|t| t.voxel_map_ms).median,
+        traversability: col(|t| t.traversability_ms).median,
+        global_map: col(|t| t.global_map_ms).median,
+        chamfer: col(|t| t.chamfer_ms).median,
+        planning: col(|t| t.planning_ms).median,
+        guidance: col(|t| t.guidance_ms).median,
+    };
+    let final_pose_error_m = last_out.map_or(0.0, |o| {
+        (o.pose.translation.vector - walker.camera_pose().translation.vector).norm()
+    });
+    let walked: Vec<Vector2<f64>> = trace.iter().map(|f| Vector2::from(f.truth)).collect();
+    let map_quality = nav
+        .as_ref()
+        .map_or(MapQuality::default(), |n| map_quality(level, n, &walked));
+    let report = SimulationReport {
+        building: building_name.to_string(),
+        from: from.0.to_string(),
+        to: to.0.to_string(),
+        seed: opts.seed,
+        pose: opts.pose,
+        guide: opts.guide,
+        arrived,
+        final_distance_m,
+        collisions: walker.collisions,
+        time_s,
+        time_limit_s,
+        path_m: walker.distance_m,
+        shortest_m,
+        path_ratio: walker.distance_m / shortest_m,
+        mean_speed_mps: if time_s > 0.0 {
+            walker.distance_m / time_s
+        } else {
+            0.0
+        },
+        min_clearance_m: min_clearance,
+        frames,
+        lost_frames: lost,
+        frame_ms: col(|t| t.total_ms),
+        mapping_planning_cue_ms: col(|t| t.mapping_planning_cue_ms),
+        stages_ms,
+        planner_expansions: Quantiles::of(&expansions),
+        cue_changes,
+        cue_changes_per_min: if time_s > 0.0 {
+            cue_changes as f64 / (time_s / 60.0)
+        } else {
+            0.0
+        },
+        stop_scan_s: stop_s,
+        stop_scan_by_reason_s: stop_by.into_iter().filter(|e| e.1 > 0.0).collect(),
+        final_pose_error_m,
+        map_quality,
+        ended,
+        trace,
+    };
+    Ok(Simulation {
+        report,
+        navigator: nav,
+    })
+}
+
+/// Scores the final map against the ground-truth occupancy grid.
+pub fn map_quality(level: &LevelScene, nav: &Navigator, walked: &[Vector2<f64>]) -> MapQuality {
+    let gtm = nav.global_map();
+    let cell = gtm.cell_m();
+    let truth = OccupancyGrid::of_level(level, cell, (0.1, 1.8));
+    // Cells within 3 m of the walked path.
+    let mut near = vec![false; gtm.width() * gtm.height()];
+    let r = (3.0 / cell).ceil() as i64;
+    let mut last: Option<Vector2<f64>> = None;
+    for &p in walked {
+        if last.is_some_and(|l| (l - p).norm() < 0.25) {
+            continue;
+        }
+        last = Some(p);
+        let (ci, cj) = ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64);
+        for j in (cj - r).max(0)..=(cj + r).min(gtm.height() as i64 - 1) {
+            for i in (ci - r).max(0)..=(ci + r).min(gtm.width() as i64 - 1) {
+                if ((i - ci) * (i - ci) + (j - cj) * (j - cj)) as f64 * cell * cell <= 9.0 {
+                    near[j as usize * gtm.width() + i as usize] = true;
+                }
+            }
+        }
+    }
+    let occupied = |i: i64, j: i64| -> bool {
+        i >= 0
+            && j >= 0
+            && truth
+                .cell_of(Vector2::new(
+                    (i as f64 + 0.5) * cell,
+                    (j as f64 + 0.5) * cell,
+                ))
+                .is_some_and(|(a, b)| truth.is_occupied(a, b))
+    };
+    let marked = |i: i64, j: i64| -> bool {
+        i >= 0
+            && j >= 0
+            && (i as usize) < gtm.width()
+            && (j as usize) < gtm.height()
+            && gtm.state(i as usize, j as usize) == CellState::NonTraversable
+    };
+    let mut q = MapQuality::default();
+    let (mut found, mut false_occ) = (0usize, 0usize);
+    for j in 0..gtm.height() as i64 {
+        for i in 0..gtm.width() as i64 {
+            if !near[j as usize * gtm.width() + i as usize] {
+                continue;
+            }
+            let around = |f: &dyn Fn(i64, i64) -> bool, d: i64| {
+                (-d..=d).any(|b| (-d..=d).any(|a| f(i + a, j + b)))
+            };
+            if occupied(i, j) {
+                let surface = [(1, 0), (-1, 0), (0, 1), (0, -1)]
+                    .iter()
+                    .any(|&(a, b)| !occupied(i + a, j + b));
+                if surface {
+                    q.obstacle_cells += 1;
+                    if around(&marked, 1) {
+                        found += 1;
+                    }
+                }
+            } else if !around(&occupied, 1)
+                && gtm.state(i as usize, j as usize) != CellState::Unknown
+            {
+                q.free_cells += 1;
+                if marked(i, j) {
+                    false_occ += 1;
+                }
+            }
+        }
+    }
+    q.obstacle_found = if q.obstacle_cells > 0 {
+        found as f64 / q.obstacle_cells as f64
+    } else {
+        1.0
+    };
+    q.free_marked_occupied = if q.free_cells > 0 {
+        false_occ as f64 / q.free_cells as f64
+    } else {
+        0.0
+    };
+    q
+}
+
+/// The baseline of Section 4.1: a walker with a long cane, who knows the
+/// direction of the goal and follows walls. The cane finds obstacles on the
+/// floor within 1 m ahead by contact (anything reaching below 0.7 m), not
+/// overhangs; when it touches something, the walker turns toward the goal's
+/// side along it.
+struct CaneWalker {
+    goal: Vector2<f64>,
+    following: Option<f64>,
+}
+
+impl CaneWalker {
+    fn new(goal: Vector2<f64>) -> CaneWalker {
+        CaneWalker {
+            goal,
+            following: None,
+        }
+    }
+
+    fn step(&mut self, walker: &mut Walker, level: &LevelScene, dt: f64) {
+        let here = walker.position;
+        let heading = walker.heading_rad;
+        let fwd = Vector2::new(heading.cos(), heading.sin());
+        // The cane sweeps the floor band up to 1 m ahead.
+        let cane_band = (0.0, 0.7);
+        let blocked =
+            |dir: Vector2<f64>| !level.segment_is_clear(here, here + dir * 1.0, 0.2, cane_band);
+        let to_goal = self.goal - here;
+        let goal_heading = to_goal.y.atan2(to_goal.x);
+        let err = crate::sim::imu::wrap_angle(goal_heading - heading);
+        let cue = if blocked(fwd) {
+            // Turn toward the goal's side until the cane is clear.
+            let side = self
+                .following
+                .unwrap_or(if err >= 0.0 { 1.0 } else { -1.0 });
+            self.following = Some(side);
+            if side > 0.0 {
+                Cue::TurnLeft
+            } else {
+                Cue::TurnRight
+            }
+        } else {
+            let turn = if err.abs() > 20f64.to_radians() {
+                let dir = Vector2::new(goal_heading.cos(), goal_heading.sin());
+                // Turn toward the goal only when the cane finds that way clear.
+                !blocked(dir)
+            } else {
+                false
+            };
+            if turn {
+                self.following = None;
+                if err > 0.0 {
+                    Cue::TurnLeft
+                } else {
+                    Cue::TurnRight
+                }
+            } else {
+                Cue::Straight
+            }
+        };
+        walker.give_cue(cue);
+        walker.step_cued(level, dt);
+    }
+}
+
+fn splitmix(seed: u64) -> u64 {
+    let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The walked and estimated trajectories and waypoints over the final map,
+/// like the paper's Fig. 12: free cells white, obstacles black, unknown
+/// grey; the true trajectory blue, the estimate orange, waypoints green,
+/// start a green disc and goal a red one. One pixel per map cell, north up.
+pub fn map_picture(
+    nav: &Navigator,
+    trace: &[TraceFrame],
+    start: Vector2<f64>,
+    goal: Vector2<f64>,
+) -> image::RgbImage {
+    let gtm = nav.global_map();
+    let (w, h) = (gtm.width() as u32, gtm.height() as u32);
+    let mut img = image::RgbImage::new(w, h);
+    for j in 0..h {
+        for i in 0..w {
+            let c = match gtm.state(i as usize, j as usize) {
+                CellState::Traversable => [255, 255, 255],
+                CellState::NonTraversable => [0, 0, 0],
+                CellState::Unknown => [160, 160, 160],
+            };
+            img.put_pixel(i, h - 1 - j, image::Rgb(c));
+        }
+    }
+    let cell = gtm.cell_m();
+    let mut put = |p: Vector2<f64>, r: i64, c: [u8; 3]| {
+        let (ci, cj) = ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64);
+        for dj in -r..=r {
+            for di in -r..=r {
+                let (i, j) = (ci + di, cj + dj);
+                if di * di + dj * dj <= r * r
+                    && i >= 0
+                    && j >= 0
+                    && (i as u32) < w
+                    && (j as u32) < h
+                {
+                    img.put_pixel(i as u32, h - 1 - j as u32, image::Rgb(c));
+                }
+            }
+        }
+    };
+    for f in trace {
+        if let Some(wp) = f.waypoint {
+            put(Vector2::from(wp), 1, [40, 170, 60]);
+        }
+    }
+    for f in trace {
+        put(Vector2::from(f.estimate), 0, [240, 140, 20]);
+        put(Vector2::from(f.truth), 0, [30, 80, 230]);
+    }
+    put(start, 5, [40, 170, 60]);
+    put(goal, 5, [220, 40, 40]);
+    img
+}
