@@ -494,11 +494,18 @@ fn closed_loop_walks_through_door_2_to_the_exit_on_cues_alone() {
     assert_eq!(r.lost_frames, 0);
     assert!(r.path_ratio <= 1.2, "path x{:.2}", r.path_ratio);
     assert!(r.min_clearance_m > 0.0);
-    assert!(r.map_quality.free_marked_occupied <= 0.02, "{:?}", r.map_quality);
+    assert!(
+        r.map_quality.free_marked_occupied <= 0.02,
+        "{:?}",
+        r.map_quality
+    );
     assert!(r.map_quality.obstacle_cells > 0);
     // The trace is what the report says: the last cue is Arrived and
     // every Stop & Scan has a reason.
-    assert_eq!(r.trace.last().map(|f| f.cue), Some(wayfinder_api::Cue::Arrived));
+    assert_eq!(
+        r.trace.last().map(|f| f.cue),
+        Some(wayfinder_api::Cue::Arrived)
+    );
     assert!(
         r.trace
             .iter()

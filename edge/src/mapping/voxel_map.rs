@@ -33,6 +33,9 @@ use nalgebra::{Isometry3, Point3, Vector3};
 
 use crate::camera::Intrinsics;
 
+/// Points used by the floor fit: one in this many.
+const FLOOR_FIT_STRIDE: usize = 4;
+
 /// LVGM settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VoxelConfig {
@@ -56,7 +59,7 @@ pub struct VoxelConfig {
     pub max_range_m: f64,
     /// Floor candidates for the floor fit lie this close to z = 0, m.
     pub floor_search_m: f64,
-    /// Fewest floor points for a floor fit.
+    /// Fewest floor points for a floor fit (of those it samples).
     pub min_floor_points: usize,
 }
 
@@ -72,7 +75,7 @@ impl Default for VoxelConfig {
             pixel_step: 3,
             max_range_m: 4.5,
             floor_search_m: 0.25,
-            min_floor_points: 400,
+            min_floor_points: 100,
         }
     }
 }
@@ -282,7 +285,8 @@ impl VoxelMap {
             let mut ata = nalgebra::Matrix3::<f64>::zeros();
             let mut atb = Vector3::<f64>::zeros();
             let mut n = 0usize;
-            for &[x, y, z] in &self.world_points {
+            // Every 4th point: the floor is a plane with thousands of points.
+            for &[x, y, z] in self.world_points.iter().step_by(FLOOR_FIT_STRIDE) {
                 let (dx, dy) = (x as f64 - cx, y as f64 - cy);
                 let residual = z as f64 - (a * dx + b * dy + c);
                 if residual.abs() > band {
