@@ -284,16 +284,23 @@ fn bad_input_gets_one_clear_error_line_and_a_failing_exit() {
     );
 }
 
-#[test]
-fn odometry_allocates_nothing_per_frame_after_warm_up() {
-    use wayfinder_edge::odometry::{OdometryConfig, TrackingState, VisualOdometry};
+/// The first `n` frames (and their poses) of a slow walk through the
+/// office: poses 2 cm apart along the bench path, rendered with noise.
+fn slow_office_walk(
+    n: usize,
+    seed: u64,
+) -> (
+    Intrinsics,
+    wayfinder_api::Building,
+    Vec<nalgebra::Isometry3<f64>>,
+    Vec<RgbdFrame>,
+) {
     let building = samples::load("office").expect("sample").expect("valid");
     let level = LevelScene::new(&building.levels[0]);
     let k = Intrinsics::simulated_fr1();
-    // A slow walk: poses 2 cm apart along the bench path.
     let poses = walk_poses(&building, &level, 1800).expect("poses");
     let mut renderer = Renderer::new(&level, k);
-    let frames: Vec<RgbdFrame> = poses[..60]
+    let frames = poses[..n]
         .iter()
         .enumerate()
         .map(|(i, p)| {
@@ -301,7 +308,7 @@ fn odometry_allocates_nothing_per_frame_after_warm_up() {
             renderer.render_into(
                 p,
                 &RenderSettings {
-                    seed: 3,
+                    seed,
                     frame: i as u64,
                     noisy: true,
                 },
@@ -310,6 +317,13 @@ fn odometry_allocates_nothing_per_frame_after_warm_up() {
             f
         })
         .collect();
+    (k, building, poses, frames)
+}
+
+#[test]
+fn odometry_allocates_nothing_per_frame_after_warm_up() {
+    use wayfinder_edge::odometry::{OdometryConfig, TrackingState, VisualOdometry};
+    let (k, _, _, frames) = slow_office_walk(60, 3);
     let mut vo = VisualOdometry::new(OdometryConfig::default(), k);
     for f in &frames[..20] {
         vo.step(&f.rgb, &f.depth, 5000.0, None);
@@ -331,28 +345,8 @@ fn odometry_allocates_nothing_per_frame_after_warm_up() {
 #[test]
 fn navigation_pipeline_allocates_nothing_per_frame_after_warm_up() {
     use wayfinder_edge::navigator::{NavFrame, Navigator, NavigatorConfig};
-    let building = samples::load("office").expect("sample").expect("valid");
+    let (k, building, poses, frames) = slow_office_walk(40, 4);
     let level = LevelScene::new(&building.levels[0]);
-    let k = Intrinsics::simulated_fr1();
-    let poses = walk_poses(&building, &level, 1800).expect("poses");
-    let mut renderer = Renderer::new(&level, k);
-    let frames: Vec<RgbdFrame> = poses[..40]
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let mut f = RgbdFrame::new(&k);
-            renderer.render_into(
-                p,
-                &RenderSettings {
-                    seed: 4,
-                    frame: i as u64,
-                    noisy: true,
-                },
-                &mut f,
-            );
-            f
-        })
-        .collect();
     let goal = building.find_poi("Kitchen").expect("poi").at;
     let mut nav = Navigator::new(NavigatorConfig::default(), k, level.size_m, poses[0]);
     nav.set_goal(nalgebra::Vector2::from(goal));

@@ -291,6 +291,39 @@ fn recorded_walk_is_a_valid_tum_sequence_that_evo_loads() {
         100.0 * drift,
         s.distance_m
     );
+
+    // The whole navigation pipeline over the same recording (`replay`):
+    // initialised at Desk 12, planning to the open-plan office.
+    use clap::Parser;
+    let report = out.join("replay.json");
+    let map = out.join("replay.png");
+    wayfinder_edge::cli::run(wayfinder_edge::cli::Cli::parse_from([
+        "wayfinder-edge",
+        "replay",
+        "--tum",
+        out.to_str().expect("utf-8"),
+        "--building",
+        "office",
+        "--from",
+        "Desk 12",
+        "--to",
+        "Open-plan office",
+        "--report",
+        report.to_str().expect("utf-8"),
+        "--map",
+        map.to_str().expect("utf-8"),
+    ]))
+    .expect("replay runs");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).expect("report")).expect("json");
+    let frames = r["frames"].as_u64().expect("frames") + r["first_frame"].as_u64().expect("first");
+    assert_eq!(frames as usize, rgb.len());
+    assert_eq!(r["lost_frames"], 0);
+    assert!(r["frame_ms"]["median"].as_f64().expect("time") > 0.0);
+    // The walk saw a good part of the open-plan office.
+    assert!(r["mapped_m2"].as_f64().expect("area") > 10.0, "{r}");
+    let picture = image::open(&map).expect("map png");
+    assert_eq!((picture.width(), picture.height()), (800, 400));
 }
 
 /// Runs the odometry over a TUM folder as the `odometry` command does.

@@ -3,8 +3,8 @@
 //! - `render`: one RGB-D view of a building from a standing position.
 //! - `record`: a simulated walk between two POIs, as a TUM RGB-D folder.
 //! - `bench`: times the hot stages on this machine.
-//! - `plan`, `simulate`: the planner on an ASCII grid; the closed loop
-//!   ([`navigation`]).
+//! - `plan`, `simulate`, `replay`: the planner on an ASCII grid; the closed
+//!   loop; the pipeline on a recording ([`navigation`]).
 //! - `demo`: shows what the system can do, with no setup.
 //!
 //! Buildings are files in the `wayfinder-building/1` format, or the name of a
@@ -58,6 +58,8 @@ pub enum Command {
     Plan(navigation::PlanArgs),
     /// The closed loop: rendered frames through the pipeline, cues to a simulated walker.
     Simulate(navigation::SimulateArgs),
+    /// The navigation pipeline over a recorded sequence (no walker): map picture and report.
+    Replay(navigation::ReplayArgs),
     /// Show what Wayfinder does, with no setup: writes pictures and a recording.
     Demo(DemoArgs),
 }
@@ -275,6 +277,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Odometry(a) => odometry(a),
         Command::Plan(a) => navigation::plan(a),
         Command::Simulate(a) => navigation::simulate(a),
+        Command::Replay(a) => navigation::replay(a),
         Command::Demo(a) => demo(a),
     }
 }
@@ -527,7 +530,7 @@ fn record(a: RecordArgs) -> Result<()> {
 
 /// Intrinsics for a sequence: the flag, else the folder's camera.json,
 /// else TUM fr1 with its distortion.
-fn sequence_intrinsics(flag: Option<&str>, seq: &tum::Sequence) -> Result<Intrinsics> {
+pub(crate) fn sequence_intrinsics(flag: Option<&str>, seq: &tum::Sequence) -> Result<Intrinsics> {
     Ok(match flag {
         Some("fr1") => Intrinsics::FR1,
         Some("fr2") => Intrinsics::FR2,
@@ -675,7 +678,7 @@ fn odometry(a: OdometryArgs) -> Result<()> {
 /// Initialises on the first frame whose floor, gravity and north agree
 /// (up to one second of frames), with the IMU averaged over the first 0.8 s
 /// (the user stands still while the system starts).
-fn initialise_sequence(
+pub(crate) fn initialise_sequence(
     seq: &tum::Sequence,
     k: &Intrinsics,
     depth_scale: f64,

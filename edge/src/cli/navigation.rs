@@ -1,5 +1,6 @@
-//! The navigation subcommands: `plan` (D* Lite on an ASCII grid) and
-//! `simulate` (the closed loop: render, pipeline, cue, walker).
+//! The navigation subcommands: `plan` (D* Lite on an ASCII grid),
+//! `simulate` (the closed loop: render, pipeline, cue, walker) and `replay`
+//! (the same pipeline on a recorded sequence, no walker).
 
 use std::path::PathBuf;
 
@@ -8,7 +9,7 @@ use clap::{Args, ValueEnum};
 use nalgebra::Vector2;
 use wayfinder_api::building::{Building, Poi};
 
-use super::{level_scene, load_building};
+use super::{initialise_sequence, level_scene, load_building, sequence_intrinsics};
 use crate::planning::ascii_grid::AsciiGrid;
 use crate::sim::closed_loop::{self, Guide, PoseSource, SimulateOptions};
 
@@ -68,6 +69,135 @@ pub struct SimulateArgs {
     /// Print the report's summary line only (no progress bar).
     #[arg(long)]
     quiet: bool,
+}
+
+/// `replay` arguments.
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// TUM RGB-D folder (one written by `record`, or real data with an IMU).
+    #[arg(long)]
+    tum: PathBuf,
+    /// The building the sequence was recorded in (file or sample name): its level's size and north.
+    #[arg(long, env = "WAYFINDER_BUILDING")]
+    building: String,
+    /// The POI the sequence starts at (initialisation: floor, gravity, north, this position).
+    #[arg(long)]
+    from: String,
+    /// A destination POI: plan and cue toward it on every frame.
+    #[arg(long)]
+    to: Option<String>,
+    /// Intrinsics: fr1, fr2, fr3 or a camera.json; default: the folder's camera.json, else fr1.
+    #[arg(long)]
+    intrinsics: Option<String>,
+    /// Picture of the final map and the estimated trajectory (PNG).
+    #[arg(long)]
+    map: Option<PathBuf>,
+    /// JSON report: frames, lost frames, pipeline time per frame and per stage, cues.
+    #[arg(long)]
+    report: Option<PathBuf>,
+}
+
+/// `replay`: the pipeline over a recorded sequence.
+pub fn replay(a: ReplayArgs) -> Result<()> {
+    use crate::navigator::{NavFrame, Navigator, NavigatorConfig};
+    use crate::odometry::{TrackingState, integrate_gyro};
+    use crate::sim::closed_loop::{Quantiles, TraceFrame};
+    let building = load_building(&a.building)?;
+    let from = find_poi(&building, &a.from, "--from")?;
+    let to =
+        a.to.as_deref()
+            .map(|q| find_poi(&building, q, "--to"))
+            .transpose()?;
+    let level = level_scene(&building, Some(from.level))?;
+    let seq = crate::tum::Sequence::open(&a.tum)?;
+    let k = sequence_intrinsics(a.intrinsics.as_deref(), &seq)?;
+    let depth_scale = seq.camera.map(|c| c.depth_scale).unwrap_or(5000.0);
+    let (init, first) = initialise_sequence(
+        &seq,
+        &k,
+        depth_scale,
+        building.north_deg,
+        Vector2::from(from.at),
+    )?;
+    let mut nav = Navigator::new(
+        NavigatorConfig::default(),
+        k,
+        level.size_m,
+        init.world_from_camera,
+    );
+    if let Some(to) = to {
+        nav.set_goal(Vector2::from(to.at));
+    }
+    let mut trace = Vec::with_capacity(seq.frames.len());
+    let (mut totals, mut mapping, mut lost) = (Vec::new(), Vec::new(), 0usize);
+    let mut stops: Vec<(crate::guidance::StopReason, usize)> = Vec::new();
+    let mut prev_t: Option<f64> = None;
+    for pair in &seq.frames[first..] {
+        let (rgb, depth) = crate::replay::load_rgbd(&seq, pair, &k)?;
+        let gyro = prev_t.and_then(|t0| integrate_gyro(&seq.gyroscope, t0, pair.rgb_t_s));
+        prev_t = Some(pair.rgb_t_s);
+        let out = nav.step(&NavFrame {
+            t_s: pair.rgb_t_s,
+            rgb: rgb.as_raw(),
+            depth: &depth,
+            depth_scale,
+            gyro_cur_from_prev: gyro,
+            pose_override: None,
+        });
+        lost += (out.tracking == TrackingState::Lost) as usize;
+        totals.push(out.times.total_ms);
+        mapping.push(out.times.mapping_planning_cue_ms);
+        if let Some(r) = out.stop {
+            match stops.iter_mut().find(|e| e.0 == r) {
+                Some(e) => e.1 += 1,
+                None => stops.push((r, 1)),
+            }
+        }
+        let p = out.pose.translation.vector;
+        trace.push(TraceFrame {
+            t_s: pair.rgb_t_s,
+            truth: [p.x, p.y],
+            estimate: [p.x, p.y],
+            cue: out.cue,
+            stop: out.stop,
+            waypoint: out.waypoint.map(|w| [w.at.x, w.at.y]),
+        });
+    }
+    let frame_ms = Quantiles::of(&totals);
+    let mapping_ms = Quantiles::of(&mapping);
+    let known = (0..nav.global_map().height())
+        .flat_map(|j| (0..nav.global_map().width()).map(move |i| (i, j)))
+        .filter(|&(i, j)| nav.global_map().state(i, j) != wayfinder_api::CellState::Unknown)
+        .count();
+    println!(
+        "{} frames from frame {first}, {lost} lost; pipeline {:.2} ms median / {:.2} ms p99 (mapping+planning+cue {:.2} ms); {:.1} m^2 of the level mapped",
+        trace.len(),
+        frame_ms.median,
+        frame_ms.p99,
+        mapping_ms.median,
+        known as f64 * nav.global_map().cell_m().powi(2),
+    );
+    if let Some(path) = &a.report {
+        let report = serde_json::json!({
+            "frames": trace.len(),
+            "first_frame": first,
+            "lost_frames": lost,
+            "frame_ms": frame_ms,
+            "mapping_planning_cue_ms": mapping_ms,
+            "mapped_m2": known as f64 * nav.global_map().cell_m().powi(2),
+            "stop_scan_frames_by_reason": stops,
+            "time_covers": "the pipeline from decoded images to the cue, not PNG decoding",
+        });
+        std::fs::write(path, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if let Some(path) = &a.map {
+        let goal = to.map_or(Vector2::from(from.at), |t| Vector2::from(t.at));
+        closed_loop::map_picture(&nav, &trace, Vector2::from(from.at), goal)
+            .save(path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
 }
 
 /// `plan --grid FILE`: prints `{"cost": ..., "path": [[x, y], ...]}`.
