@@ -155,7 +155,7 @@ fn mapping(c: &mut Criterion) {
                 chamfer: &chamfer,
                 weights: &weights,
             };
-            selector.select(&map, black_box(&path), start, 0.0);
+            selector.select(&map, black_box(&path), start, 0.0, &|_| 0.0);
             t += 1.0 / 30.0;
             if let Some(wp) = selector.current() {
                 black_box(cues.steer_predicted(rotation_to(start, 0.0, wp.at), t));

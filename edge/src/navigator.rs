@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use nalgebra::{Isometry3, Rotation3, Vector2, Vector3};
 use serde::Serialize;
-use wayfinder_api::{CellState, Cue, FusionRule};
+use wayfinder_api::{Cue, FusionRule};
 
 use crate::camera::Intrinsics;
 use crate::guidance::{CueConfig, CueGenerator, StopReason, rotation_to};
@@ -387,7 +387,11 @@ impl Navigator {
             chamfer: &self.chamfer,
             weights: &self.weights,
         };
-        let selection = self.waypoints.select(&map, &self.path, position, heading);
+        let (planner, cell_m) = (&self.planner, self.gtm.cell_m());
+        let cost_to_goal = |c: (usize, usize)| planner.cost_to_goal(c).to_f64() * cell_m;
+        let selection = self
+            .waypoints
+            .select(&map, &self.path, position, heading, &cost_to_goal);
         out.new_waypoint = selection == Selection::New;
         let Some(w) = self.waypoints.current() else {
             // Nothing confirmed ahead. If the plan leads off to the side,
@@ -472,7 +476,7 @@ impl Navigator {
             for b in -steps_l..=steps_l {
                 let p = position + f * (a as f64 * 0.5 * cell) + left * (b as f64 * 0.5 * cell);
                 if let Some((i, j)) = self.gtm.cell_of(p)
-                    && self.gtm.state(i, j) == CellState::NonTraversable
+                    && self.gtm.is_obstacle(i, j)
                 {
                     return true;
                 }

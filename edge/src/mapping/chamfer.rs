@@ -1,5 +1,6 @@
 //! The chamfer distance map of the paper's Section 3.4: for every cell of
-//! the global map, the distance to the nearest non-traversable cell, used to
+//! the global map, the distance to the nearest obstacle cell (for planning:
+//! [`GlobalMap::is_obstacle`]), used to
 //! inflate obstacles by the body radius, to keep paths and waypoints clear
 //! of walls (equation 5's `CF`), and for the proximity alert.
 //!
@@ -14,8 +15,6 @@
 //! (tested against a full recomputation).
 //!
 //! Frame: the global map's cells.
-
-use wayfinder_api::CellState;
 
 use super::global_map::GlobalMap;
 use super::tiled_grid::TiledGrid;
@@ -73,7 +72,7 @@ impl ChamferMap {
         self.changed.clear();
         let mut bbox: Option<(usize, usize, usize, usize)> = None;
         for &(i, j) in gtm.changed() {
-            let is_obstacle = gtm.state(i, j) == CellState::NonTraversable;
+            let is_obstacle = gtm.is_obstacle(i, j);
             if is_obstacle == (self.dist.get(i, j) == 0) {
                 continue;
             }
@@ -108,7 +107,7 @@ impl ChamferMap {
         self.scratch.resize(sw * sh, self.cap);
         for y in 0..sh {
             for x in 0..sw {
-                if gtm.state(mi0 + x, mj0 + y) == CellState::NonTraversable {
+                if gtm.is_obstacle(mi0 + x, mj0 + y) {
                     self.scratch[y * sw + x] = 0;
                 }
             }

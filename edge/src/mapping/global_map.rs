@@ -8,12 +8,22 @@
 //! (j+1) c)` at cell size c (5 cm by default). Storage is lazily tiled, so a
 //! 200 m x 200 m level costs memory only where the user has looked. Every
 //! cell starts at log-odds 0 (P = 0.5, Section 3.1).
+//!
+//! Planning obstacles: the paper's non-traversable state needs a cell driven
+//! to `l_max`; a wall cell that the pose's centimetre jitter shows as wall in
+//! most frames and as floor in some stays between the clamps, "unknown",
+//! which the planner would cross at the unknown cost. For planning (the
+//! chamfer map, inflation, the proximity alert) a cell is an obstacle from
+//! [`PLANNING_OBSTACLE`] up (two hits' worth more than misses, P = 0.85).
 
 use nalgebra::Vector2;
 use wayfinder_api::{CellState, FusionRule, LogOdds};
 
 use super::tiled_grid::TiledGrid;
 use super::traversability::{Patch, TraversabilityMap};
+
+/// Log-odds from which a cell is an obstacle for planning (P = 0.85).
+pub const PLANNING_OBSTACLE: LogOdds = 170;
 
 /// The GTM.
 #[derive(Debug, Clone)]
@@ -91,7 +101,14 @@ impl GlobalMap {
         self.rule.state(self.cells.get(i, j))
     }
 
-    /// Cells whose state changed in the last update.
+    /// Whether a cell is an obstacle for planning (module docs).
+    #[inline]
+    pub fn is_obstacle(&self, i: usize, j: usize) -> bool {
+        self.cells.get(i, j) >= PLANNING_OBSTACLE
+    }
+
+    /// Cells whose state (or planning-obstacle status) changed in the last
+    /// update.
     pub fn changed(&self) -> &[(usize, usize)] {
         &self.changed
     }
@@ -123,7 +140,9 @@ impl GlobalMap {
         let after = self.rule.fuse(before, observation);
         if after != before {
             self.cells.set(i, j, after);
-            if self.rule.state(before) != self.rule.state(after) {
+            if self.rule.state(before) != self.rule.state(after)
+                || (before >= PLANNING_OBSTACLE) != (after >= PLANNING_OBSTACLE)
+            {
                 self.changed.push((i, j));
             }
         }
@@ -179,15 +198,20 @@ mod tests {
         let mut m = GlobalMap::new(200.0, 200.0, 0.05, FusionRule::default());
         assert_eq!((m.width(), m.height()), (4000, 4000));
         assert_eq!(m.state(10, 10), CellState::Unknown);
-        let mut changes = 0;
-        for _ in 0..10 {
+        let mut changes = Vec::new();
+        for k in 0..10 {
             m.begin_update();
             m.observe(10, 10, m.rule.hit);
-            changes += m.changed().len();
+            if !m.changed().is_empty() {
+                changes.push(k);
+            }
         }
         assert_eq!(m.state(10, 10), CellState::NonTraversable);
         assert_eq!(m.log_odds(10, 10), m.rule().max);
-        assert_eq!(changes, 1);
+        // Reported twice: a planning obstacle after 2 hits (170), the
+        // paper's non-traversable state after 5 (350).
+        assert_eq!(changes, [1, 4]);
+        assert!(m.is_obstacle(10, 10));
         // One tile of 64 x 64 i16 for a 200 m level.
         assert_eq!(m.allocated_bytes(), 64 * 64 * 2);
         assert_eq!(m.cell_of(Vector2::new(0.51, 0.49)), Some((10, 9)));

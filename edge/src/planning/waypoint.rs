@@ -34,6 +34,10 @@ use crate::mapping::chamfer::ChamferMap;
 use crate::mapping::global_map::GlobalMap;
 use crate::sim::imu::wrap_angle;
 
+/// A route that turns the user around must be this much shorter (its
+/// length times this is less than the current route's).
+pub const ROUTE_SWITCH_GAIN: f64 = 1.15;
+
 /// Waypoint settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WaypointConfig {
@@ -207,34 +211,59 @@ impl WaypointSelector {
     }
 
     /// Keeps or replaces the waypoint for a user at `position` facing
-    /// `heading_rad`, given the current D* Lite path (user's cell first).
+    /// `heading_rad`, given the current D* Lite path (user's cell first) and
+    /// the planner's cost-to-goal of any cell (m; infinite if unknown).
+    ///
+    /// Route hysteresis: when only the motion or rotation trigger fired and
+    /// the new waypoint would turn the user around (more than 90 degrees
+    /// from the current one, which is still visible), the current one is
+    /// kept unless the new route is [`ROUTE_SWITCH_GAIN`] shorter: small
+    /// changes in the map (an unknown room that might connect) must not
+    /// send the user back and forth.
     pub fn select(
         &mut self,
         map: &MapView,
         path: &[(usize, usize)],
         position: Vector2<f64>,
         heading_rad: f64,
+        cost_to_goal_m: &dyn Fn((usize, usize)) -> f64,
     ) -> Selection {
         let Some(&here) = path.first() else {
             self.current = None;
             return Selection::NoneVisible;
         };
         let c = self.config;
+        let mut keepable = None;
         if let Some(w) = self.current {
             let moved = (position - self.chosen_at.0).norm();
             let turned = wrap_angle(heading_rad - self.chosen_at.1).abs();
             let near = (position - w.at).norm() <= c.reached_m;
             let goal_reached = path.len() == 1;
+            let visible = map.visible(here, w.cell, position, c.blind_radius_m);
             if moved < c.update_motion_m
                 && turned < c.update_rotation_rad
                 && !near
                 && !goal_reached
-                && map.visible(here, w.cell, position, c.blind_radius_m)
+                && visible
             {
                 return Selection::Kept;
             }
+            if visible && !near && !goal_reached {
+                keepable = Some(w);
+            }
         }
         match self.choose(map, path, position) {
+            Some(new)
+                if keepable.is_some_and(|old| {
+                    let (a, b) = (old.at - position, new.at - position);
+                    let reverses = a.dot(&b) < 0.0;
+                    let via = |w: Waypoint| (w.at - position).norm() + cost_to_goal_m(w.cell);
+                    reverses && via(new) * ROUTE_SWITCH_GAIN > via(old)
+                }) =>
+            {
+                // Keep the old waypoint (and its trigger origin) for now.
+                Selection::Kept
+            }
             Some(w) => {
                 self.current = Some(w);
                 self.chosen_at = (position, heading_rad);
@@ -424,7 +453,7 @@ mod tests {
             path.push((50, j));
         }
         let mut sel = WaypointSelector::new(WaypointConfig::default());
-        assert_eq!(sel.select(&map, &path, user, 0.0), Selection::New);
+        assert_eq!(sel.select(&map, &path, user, 0.0, &|_| 0.0), Selection::New);
         let w = sel.current().expect("chosen");
         // D1 is the corner region (furthest visible along the path), not a
         // cell up the side corridor, which the wall hides.
@@ -439,13 +468,54 @@ mod tests {
         assert!(chamfer.metres(w.cell.0, w.cell.1, 0.05) >= 0.3);
         assert!(map.visible(here, w.cell, user, 2.0));
         // Standing still: kept. Moving 0.6 m: re-chosen.
-        assert_eq!(sel.select(&map, &path, user, 0.0), Selection::Kept);
+        assert_eq!(
+            sel.select(&map, &path, user, 0.0, &|_| 0.0),
+            Selection::Kept
+        );
         let moved = user + Vector2::new(0.6, 0.0);
         let here2 = gtm.cell_of(moved).expect("inside");
         let i0 = path.iter().position(|&c| c == here2).expect("on path");
-        assert_eq!(sel.select(&map, &path[i0..], moved, 0.0), Selection::New);
+        assert_eq!(
+            sel.select(&map, &path[i0..], moved, 0.0, &|_| 0.0),
+            Selection::New
+        );
         // Turning 40 degrees on the spot: re-chosen.
-        assert_eq!(sel.select(&map, &path[i0..], moved, 0.7), Selection::New);
+        assert_eq!(
+            sel.select(&map, &path[i0..], moved, 0.7, &|_| 0.0),
+            Selection::New
+        );
+    }
+
+    #[test]
+    fn a_route_that_turns_the_user_around_must_be_clearly_shorter() {
+        let (gtm, chamfer, weights) = map_from(&["...................."; 10]);
+        let map = MapView {
+            gtm: &gtm,
+            chamfer: &chamfer,
+            weights: &weights,
+        };
+        let user = Vector2::new(2.0, 1.0);
+        let here = gtm.cell_of(user).expect("inside");
+        let east: Vec<_> = (here.0..here.0 + 30).map(|i| (i, here.1)).collect();
+        let west: Vec<_> = (here.0 - 30..=here.0).rev().map(|i| (i, here.1)).collect();
+        let mut sel = WaypointSelector::new(WaypointConfig::default());
+        assert_eq!(sel.select(&map, &east, user, 0.0, &|_| 0.0), Selection::New);
+        let old = sel.current().expect("chosen");
+        // 0.6 m on, the plan now says west; the old waypoint east stays
+        // unless going west is more than 15 % shorter.
+        let moved = user + Vector2::new(0.6, 0.0);
+        let west_cost = |c: (usize, usize)| if c.0 < here.0 { 9.0 } else { 9.5 };
+        assert_eq!(
+            sel.select(&map, &west, moved, 0.0, &west_cost),
+            Selection::Kept
+        );
+        assert_eq!(sel.current(), Some(old));
+        let much_shorter = |c: (usize, usize)| if c.0 < here.0 { 2.0 } else { 20.0 };
+        assert_eq!(
+            sel.select(&map, &west, moved, 0.0, &much_shorter),
+            Selection::New
+        );
+        assert!(sel.current().expect("chosen").at.x < moved.x);
     }
 
     #[test]
@@ -465,7 +535,10 @@ mod tests {
             blind_radius_m: 0.0,
             ..WaypointConfig::default()
         });
-        assert_eq!(sel.select(&map, &path, user, 0.0), Selection::NoneVisible);
+        assert_eq!(
+            sel.select(&map, &path, user, 0.0, &|_| 0.0),
+            Selection::NoneVisible
+        );
         assert_eq!(sel.current(), None);
     }
 }

@@ -119,8 +119,11 @@ impl Quantiles {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct MapQuality {
     /// Obstacle surface cells within 3 m of the walked path (cells of the
-    /// ground-truth grid with a free 4-neighbour).
+    /// ground-truth grid with a free 4-neighbour) that the camera saw (the
+    /// map holds evidence, of either kind, within one cell of them).
     pub obstacle_cells: usize,
+    /// Obstacle surface cells within 3 m of the walked path never seen.
+    pub obstacle_cells_unseen: usize,
     /// Of those, the fraction the map marks non-traversable (within one
     /// cell: pose error).
     pub obstacle_found: f64,
@@ -543,6 +546,13 @@ pub fn map_quality(level: &LevelScene, nav: &Navigator, walked: &[Vector2<f64>])
             && (j as usize) < gtm.height()
             && gtm.state(i as usize, j as usize) == CellState::NonTraversable
     };
+    let seen = |i: i64, j: i64| -> bool {
+        i >= 0
+            && j >= 0
+            && (i as usize) < gtm.width()
+            && (j as usize) < gtm.height()
+            && gtm.log_odds(i as usize, j as usize) != 0
+    };
     let mut q = MapQuality::default();
     let (mut found, mut false_occ) = (0usize, 0usize);
     for j in 0..gtm.height() as i64 {
@@ -558,6 +568,10 @@ pub fn map_quality(level: &LevelScene, nav: &Navigator, walked: &[Vector2<f64>])
                     .iter()
                     .any(|&(a, b)| !occupied(i + a, j + b));
                 if surface {
+                    if !around(&seen, 1) {
+                        q.obstacle_cells_unseen += 1;
+                        continue;
+                    }
                     q.obstacle_cells += 1;
                     if around(&marked, 1) {
                         found += 1;
