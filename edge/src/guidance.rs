@@ -71,7 +71,9 @@ pub struct CueConfig {
     pub theta1_rad: f64,
     /// θ2, rad (15 degrees, the paper).
     pub theta2_rad: f64,
-    /// Arrived within this distance of the goal, m (issue 4).
+    /// Arrived within this distance of the goal (as the pose estimate puts
+    /// it), m: 0.4, so that with the estimate's error the user is within the
+    /// issue's 0.5 m (0.5 itself left users 0.54-0.61 m out on office trips).
     pub arrive_m: f64,
     /// The user's response, for predicting turns: the time from a cue to
     /// acting on it, s (0.3 s: the simulated walker; a real user's is
@@ -88,7 +90,7 @@ impl Default for CueConfig {
         CueConfig {
             theta1_rad: 5f64.to_radians(),
             theta2_rad: 15f64.to_radians(),
-            arrive_m: 0.5,
+            arrive_m: 0.4,
             reaction_s: 0.3,
             user_turn_rate_rps: 60f64.to_radians(),
             user_turn_accel_rps2: 360f64.to_radians(),

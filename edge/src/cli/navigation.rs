@@ -276,6 +276,16 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         b.finish_and_clear();
     }
     let r = &sim.report;
+    let outcome = if r.arrived {
+        "arrived".to_string()
+    } else if r.ended == "arrived" {
+        format!(
+            "said Arrived {:.2} m from the goal (not within 0.5 m)",
+            r.final_distance_m
+        )
+    } else {
+        r.ended.clone()
+    };
     println!(
         "{} -> {} ({}, {:?} pose, seed {}): {}; {} collisions, {:.1} s, {:.1} m walked (shortest {:.1} m, x{:.2}), {:.2} m/s, \
          min clearance {:.2} m, {} cue changes ({:.1}/min), Stop & Scan {:.1} s; {} frames, {} lost, pipeline {:.2} ms median / {:.2} ms p99 \
@@ -288,11 +298,7 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         },
         r.pose,
         r.seed,
-        if r.arrived {
-            "arrived"
-        } else {
-            r.ended.as_str()
-        },
+        outcome,
         r.collisions,
         r.time_s,
         r.path_m,

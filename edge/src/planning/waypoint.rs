@@ -53,7 +53,9 @@ pub struct WaypointConfig {
     pub lookahead_m: f64,
     /// Unknown cells this close to the user count as visible, m.
     pub blind_radius_m: f64,
-    /// Re-select after moving this far, m.
+    /// Re-select after moving this far, m (1.0: at 0.5 the re-aiming added
+    /// short turn corrections, 52.5 vs 44.7 cue changes/min on the office
+    /// Room 101C -> Kitchen trip).
     pub update_motion_m: f64,
     /// Re-select after turning this much, rad.
     pub update_rotation_rad: f64,
@@ -69,7 +71,7 @@ impl Default for WaypointConfig {
             search_radius_m: 0.5,
             lookahead_m: 8.0,
             blind_radius_m: 2.0,
-            update_motion_m: 0.5,
+            update_motion_m: 1.0,
             update_rotation_rad: 30f64.to_radians(),
             reached_m: 0.4,
         }
@@ -467,12 +469,12 @@ mod tests {
         // W keeps clear of walls: at least 0.3 m (inflation) from any.
         assert!(chamfer.metres(w.cell.0, w.cell.1, 0.05) >= 0.3);
         assert!(map.visible(here, w.cell, user, 2.0));
-        // Standing still: kept. Moving 0.6 m: re-chosen.
+        // Standing still: kept. Moving 1.1 m: re-chosen.
         assert_eq!(
             sel.select(&map, &path, user, 0.0, &|_| 0.0),
             Selection::Kept
         );
-        let moved = user + Vector2::new(0.6, 0.0);
+        let moved = user + Vector2::new(1.1, 0.0);
         let here2 = gtm.cell_of(moved).expect("inside");
         let i0 = path.iter().position(|&c| c == here2).expect("on path");
         assert_eq!(
@@ -488,7 +490,7 @@ mod tests {
 
     #[test]
     fn a_route_that_turns_the_user_around_must_be_clearly_shorter() {
-        let (gtm, chamfer, weights) = map_from(&["...................."; 10]);
+        let (gtm, chamfer, weights) = map_from(&["........................................"; 10]);
         let map = MapView {
             gtm: &gtm,
             chamfer: &chamfer,
@@ -496,14 +498,14 @@ mod tests {
         };
         let user = Vector2::new(2.0, 1.0);
         let here = gtm.cell_of(user).expect("inside");
-        let east: Vec<_> = (here.0..here.0 + 30).map(|i| (i, here.1)).collect();
+        let east: Vec<_> = (here.0..here.0 + 80).map(|i| (i, here.1)).collect();
         let west: Vec<_> = (here.0 - 30..=here.0).rev().map(|i| (i, here.1)).collect();
         let mut sel = WaypointSelector::new(WaypointConfig::default());
         assert_eq!(sel.select(&map, &east, user, 0.0, &|_| 0.0), Selection::New);
         let old = sel.current().expect("chosen");
-        // 0.6 m on, the plan now says west; the old waypoint east stays
+        // 1.1 m on, the plan now says west; the old waypoint east stays
         // unless going west is more than 15 % shorter.
-        let moved = user + Vector2::new(0.6, 0.0);
+        let moved = user + Vector2::new(1.1, 0.0);
         let west_cost = |c: (usize, usize)| if c.0 < here.0 { 9.0 } else { 9.5 };
         assert_eq!(
             sel.select(&map, &west, moved, 0.0, &west_cost),
