@@ -106,6 +106,10 @@ pub struct CueGenerator {
     /// Recent cue changes (time, cue), oldest first.
     history: [(f64, Cue); HISTORY],
     history_len: usize,
+    /// The pending rotation the last [`steer_predicted`] used, rad.
+    ///
+    /// [`steer_predicted`]: CueGenerator::steer_predicted
+    last_pending_rad: f64,
 }
 
 /// Cue changes remembered for the turn prediction (more than a reaction
@@ -127,6 +131,7 @@ impl CueGenerator {
             current: Cue::StopScan,
             history: [(f64::NEG_INFINITY, Cue::StopScan); HISTORY],
             history_len: 0,
+            last_pending_rad: 0.0,
         }
     }
 
@@ -176,6 +181,7 @@ impl CueGenerator {
     /// that passes the waypoint gives Straight.
     pub fn steer_predicted(&mut self, theta_rad: f64, t_s: f64) -> Cue {
         let pending = self.pending_rotation(t_s);
+        self.last_pending_rad = pending;
         let predicted = theta_rad + pending;
         let theta = if predicted.signum() != theta_rad.signum() {
             0.0
@@ -185,6 +191,15 @@ impl CueGenerator {
         let cue = self.steer(theta);
         self.record(t_s, cue);
         cue
+    }
+
+    /// The rotation still to come that the last [`steer_predicted`] call
+    /// predicted, rad (the same if that call gave Straight: the model
+    /// already assumes Straight from then on).
+    ///
+    /// [`steer_predicted`]: CueGenerator::steer_predicted
+    pub fn last_pending_rotation(&self) -> f64 {
+        self.last_pending_rad
     }
 
     /// Counter-clockwise rotation still to come from cues already given, rad,
@@ -268,7 +283,7 @@ pub fn rotation_to(
     let d = target - position;
     let bearing = d.y.atan2(d.x);
     // Counter-clockwise difference, negated: clockwise is positive.
-    -crate::sim::imu::wrap_angle(bearing - heading_rad)
+    -crate::angle::wrap_angle(bearing - heading_rad)
 }
 
 #[cfg(test)]

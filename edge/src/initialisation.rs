@@ -21,8 +21,9 @@
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
 
+use crate::angle::wrap_angle;
 use crate::camera::Intrinsics;
-use crate::sim::imu::{GRAVITY_MPS2, north_in_building, wrap_angle};
+use crate::sim::imu::{GRAVITY_MPS2, north_in_building};
 
 /// Settings of the initialisation.
 #[derive(Debug, Clone, Copy, PartialEq)]

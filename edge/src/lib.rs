@@ -1,6 +1,9 @@
 //! The Wayfinder wearable.
 //!
 //! - [`absolute_orientation`]: Horn's closed-form rigid alignment.
+//! - [`angle`], [`stats`]: angle wrapping; timing quantiles.
+//! - [`mapping`], [`planning`], [`guidance`], [`navigator`]: the paper's
+//!   Sections 3.3-3.5 and the per-frame pipeline.
 //! - [`evaluation`]: ATE and RPE as the TUM benchmark tools define them.
 //! - [`camera`]: pinhole intrinsics and the glasses mount (camera frame x
 //!   right, y down, z forward).
@@ -18,6 +21,7 @@
 //! transforms are named `world_from_camera` and read right to left.
 
 pub mod absolute_orientation;
+pub mod angle;
 pub mod camera;
 pub mod cli;
 pub mod evaluation;
@@ -29,5 +33,6 @@ pub mod odometry;
 pub mod planning;
 pub mod replay;
 pub mod sim;
+pub mod stats;
 pub mod tum;
 pub mod vision;

@@ -416,7 +416,7 @@ impl Navigator {
         // Walking on into something close is what the alert is for; turning
         // away from it is not stopped. The walking line is the one the user
         // will face once the turns already cued have run out.
-        let walking = heading + self.cues.pending_rotation(t_s);
+        let walking = heading + self.cues.last_pending_rotation();
         if out.cue == Cue::Straight
             && self.obstacle_ahead(position, Vector2::new(walking.cos(), walking.sin()))
         {

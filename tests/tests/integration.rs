@@ -81,7 +81,7 @@ fn count_sharp_turns(points: &[Vector2<f64>], spacing_m: f64, min_rad: f64) -> u
     let mut turns = 0;
     let mut base = headings[0];
     for &h in &headings[1..] {
-        let d = wayfinder_edge::sim::imu::wrap_angle(h - base);
+        let d = wayfinder_edge::angle::wrap_angle(h - base);
         if d.abs() >= min_rad {
             turns += 1;
             base = h;

@@ -28,6 +28,7 @@ use crate::sim::recording::{self, Progress, RecordOptions};
 use crate::sim::render::{RenderSettings, Renderer, RgbdFrame};
 use crate::sim::scene::{LevelScene, Scene};
 use crate::sim::walker::WalkerParams;
+use crate::stats::{Quantiles, quantile_sorted};
 use crate::tum;
 
 pub mod navigation;
@@ -551,21 +552,6 @@ pub(crate) fn sequence_intrinsics(flag: Option<&str>, seq: &tum::Sequence) -> Re
 }
 
 /// The `f` quantile (nearest rank) of sorted values; 0 if there are none.
-fn quantile_sorted(sorted: &[f64], f: f64) -> f64 {
-    if sorted.is_empty() {
-        0.0
-    } else {
-        sorted[((sorted.len() - 1) as f64 * f).round() as usize]
-    }
-}
-
-/// Median and 99th percentile of a sample.
-fn quantiles(values: &[f64]) -> (f64, f64) {
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    (quantile_sorted(&v, 0.5), quantile_sorted(&v, 0.99))
-}
-
 fn odometry(a: OdometryArgs) -> Result<()> {
     use crate::odometry::{OdometryConfig, VisualOdometry};
     let seq = tum::Sequence::open(&a.tum)?;
@@ -636,7 +622,7 @@ fn odometry(a: OdometryArgs) -> Result<()> {
     } = &run;
     let (lost, degraded, keyframes) = (*lost, *degraded, *keyframes);
     std::fs::write(&a.out, traj).with_context(|| format!("cannot write {}", a.out.display()))?;
-    let (median, p99) = quantiles(totals);
+    let Quantiles { median, p99 } = Quantiles::of(totals);
     let names = [
         "pyramid",
         "features",
@@ -648,14 +634,19 @@ fn odometry(a: OdometryArgs) -> Result<()> {
     let stage_medians: serde_json::Map<String, serde_json::Value> = names
         .iter()
         .zip(stages)
-        .map(|(n, v)| (format!("{n}_ms"), serde_json::json!(quantiles(v).0)))
+        .map(|(n, v)| {
+            (
+                format!("{n}_ms"),
+                serde_json::json!(Quantiles::of(v).median),
+            )
+        })
         .collect();
     let report = serde_json::json!({
         "frames": seq.frames.len(),
         "lost_frames": lost,
         "degraded_frames": degraded,
         "keyframes": keyframes,
-        "inliers_median": quantiles(inliers).0,
+        "inliers_median": Quantiles::of(inliers).median,
         "ms_per_frame": { "median": median, "p99": p99, "mean": totals.iter().sum::<f64>() / totals.len().max(1) as f64 },
         "stage_ms_median": stage_medians,
         "gyro_prior": use_gyro,
@@ -932,7 +923,10 @@ fn demo(a: DemoArgs) -> Result<()> {
         - run.poses.last().context("poses")?.1.translation.vector)
         .xy()
         .norm();
-    let (median_ms, p99_ms) = quantiles(&run.totals);
+    let Quantiles {
+        median: median_ms,
+        p99: p99_ms,
+    } = Quantiles::of(&run.totals);
 
     let mut plan = PlanView::new(level, 0.05);
     let walked: Vec<Vector2<f64>> = ground_truth

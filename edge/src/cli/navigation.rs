@@ -101,7 +101,8 @@ pub struct ReplayArgs {
 pub fn replay(a: ReplayArgs) -> Result<()> {
     use crate::navigator::{NavFrame, Navigator, NavigatorConfig};
     use crate::odometry::{TrackingState, integrate_gyro};
-    use crate::sim::closed_loop::{Quantiles, TraceFrame};
+    use crate::sim::closed_loop::TraceFrame;
+    use crate::stats::Quantiles;
     let building = load_building(&a.building)?;
     let from = find_poi(&building, &a.from, "--from")?;
     let to =

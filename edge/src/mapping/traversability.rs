@@ -284,6 +284,67 @@ mod tests {
     }
 
     #[test]
+    fn a_head_level_shelf_is_an_obstacle_over_free_floor() {
+        // The office corridor's wall shelf spans x 7.0-8.5, y 10.65-11.0 at
+        // 1.3-1.7 m: nothing a cane would touch. Seen from 2 m down the
+        // corridor, its cells are vertical patches; the open corridor floor
+        // beyond is horizontal. (Only the shelf's front face, y = 10.65, is
+        // in view: its top and bottom face away from a 1.6 m camera.)
+        use crate::camera::world_from_camera;
+        use crate::sim::render::{DEPTH_SCALE, RenderSettings, Renderer, RgbdFrame};
+        use crate::sim::scene::LevelScene;
+        use nalgebra::Vector3;
+        let building = wayfinder_api::samples::load("office")
+            .expect("sample")
+            .expect("valid");
+        let level = LevelScene::new(&building.levels[0]);
+        let k = Intrinsics::simulated_fr1();
+        let pose = world_from_camera(Vector3::new(5.5, 10.0, 1.6), 0.0, 15f64.to_radians(), 0.0);
+        let mut frame = RgbdFrame::new(&k);
+        let settings = RenderSettings {
+            seed: 1,
+            frame: 0,
+            noisy: false,
+        };
+        Renderer::new(&level, k).render_into(&pose, &settings, &mut frame);
+        let mut voxels = VoxelMap::new(VoxelConfig::default(), k);
+        voxels.step(&frame.depth, DEPTH_SCALE as f64, &pose);
+        let mut ltm = TraversabilityMap::new(TraversabilityConfig::default(), &voxels);
+        ltm.step(&voxels);
+        let patch_at = |x: f64, y: f64| {
+            let (ox, oy) = ltm.origin();
+            let (i, j) = (
+                (x / 0.05).floor() as i64 - ox,
+                (y / 0.05).floor() as i64 - oy,
+            );
+            ltm.patch(i as usize, j as usize)
+        };
+        // The face lies on a cell boundary: its points fall on either side.
+        let face = |x: f64| [patch_at(x, 10.62), patch_at(x, 10.67)];
+        for x in [7.2, 7.6, 8.0, 8.4] {
+            assert!(face(x).contains(&Patch::Vertical), "x {x}: {:?}", face(x));
+        }
+        assert_eq!(patch_at(8.0, 9.6), Patch::Horizontal);
+        // A user of 1.25 m would walk under it.
+        let mut short = TraversabilityMap::new(
+            TraversabilityConfig {
+                head_height_m: 1.25,
+                ..TraversabilityConfig::default()
+            },
+            &voxels,
+        );
+        short.step(&voxels);
+        let (ox, oy) = short.origin();
+        for y in [10.62f64, 10.67] {
+            let (i, j) = (
+                (7.8f64 / 0.05).floor() as i64 - ox,
+                (y / 0.05).floor() as i64 - oy,
+            );
+            assert_ne!(short.patch(i as usize, j as usize), Patch::Vertical);
+        }
+    }
+
+    #[test]
     fn a_strongly_supported_lone_patch_is_kept() {
         // A thin pole seen by many points is an obstacle, not noise.
         let mut ltm = ltm_from(&["...", ".#.", "..."]);

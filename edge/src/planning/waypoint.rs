@@ -30,9 +30,9 @@ use wayfinder_api::CellState;
 
 use super::dstar_lite::CellWeights;
 use super::weights::PlanningWeights;
+use crate::angle::wrap_angle;
 use crate::mapping::chamfer::ChamferMap;
 use crate::mapping::global_map::GlobalMap;
-use crate::sim::imu::wrap_angle;
 
 /// A route that turns the user around must be this much shorter (its
 /// length times this is less than the current route's).

@@ -28,6 +28,7 @@ use crate::guidance::StopReason;
 use crate::initialisation::{InitConfig, InitInput, initialise, mean};
 use crate::navigator::{NavFrame, NavOutput, NavTimes, Navigator, NavigatorConfig};
 use crate::odometry::{TrackingState, integrate_gyro};
+use crate::stats::Quantiles;
 
 /// Frames the initialisation may try (3 s: a head sweep) before the run
 /// fails.
@@ -86,31 +87,6 @@ impl Default for SimulateOptions {
             imu: ImuParams::default(),
             navigator: NavigatorConfig::default(),
             keep_trace: true,
-        }
-    }
-}
-
-/// Median and 99th percentile, ms.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
-pub struct Quantiles {
-    /// Median.
-    pub median: f64,
-    /// 99th percentile.
-    pub p99: f64,
-}
-
-impl Quantiles {
-    /// Of a sample (empty: zeros).
-    pub fn of(values: &[f64]) -> Quantiles {
-        let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
-        if v.is_empty() {
-            return Quantiles::default();
-        }
-        v.sort_by(f64::total_cmp);
-        let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
-        Quantiles {
-            median: q(0.5),
-            p99: q(0.99),
         }
     }
 }
@@ -628,7 +604,7 @@ impl CaneWalker {
             |dir: Vector2<f64>| !level.segment_is_clear(here, here + dir * 1.0, 0.2, cane_band);
         let to_goal = self.goal - here;
         let goal_heading = to_goal.y.atan2(to_goal.x);
-        let err = crate::sim::imu::wrap_angle(goal_heading - heading);
+        let err = crate::angle::wrap_angle(goal_heading - heading);
         let cue = if blocked(fwd) {
             // Turn toward the goal's side until the cane is clear.
             let side = self

@@ -14,6 +14,7 @@
 //! clockwise from north); declination is taken as zero (the magnetometer is
 //! assumed calibrated to true north).
 
+use crate::angle::wrap_angle;
 use nalgebra::{Isometry3, Vector2, Vector3};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -246,18 +247,6 @@ pub fn heading_from_magnetometer(
     // In the level frame the field points at (north angle - heading).
     let north = north_in_building(north_deg);
     wrap_angle(north.y.atan2(north.x) - m.y.atan2(m.x))
-}
-
-/// Wraps an angle to (-pi, pi].
-pub fn wrap_angle(a: f64) -> f64 {
-    let two_pi = std::f64::consts::TAU;
-    let mut r = a % two_pi;
-    if r > std::f64::consts::PI {
-        r -= two_pi;
-    } else if r <= -std::f64::consts::PI {
-        r += two_pi;
-    }
-    r
 }
 
 #[cfg(test)]

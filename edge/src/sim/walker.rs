@@ -434,7 +434,7 @@ impl PathFollower {
             k += 1;
         }
         let desired = (target - w.position).y.atan2((target - w.position).x);
-        let err = super::imu::wrap_angle(desired - w.heading_rad);
+        let err = crate::angle::wrap_angle(desired - w.heading_rad);
         let yaw_rate = (3.0 * err).clamp(-p.turn_rate_rps, p.turn_rate_rps);
         let speed = if err.abs() > 45f64.to_radians() {
             0.0
