@@ -115,7 +115,6 @@ pub struct VoxelMap {
     /// World cell of local column (0, 0).
     origin: (i64, i64),
     camera_from_world: Isometry3<f64>,
-    depth_m: Vec<f32>,
     points: usize,
 }
 
@@ -149,7 +148,6 @@ impl VoxelMap {
             sample_pixels,
             origin: (0, 0),
             camera_from_world: Isometry3::identity(),
-            depth_m: vec![0.0; intrinsics.pixel_count()],
             points: 0,
         }
     }
@@ -232,7 +230,6 @@ impl VoxelMap {
         for (k, &pixel) in self.sample_pixels.iter().enumerate() {
             let d = depth[pixel as usize];
             let z = d as f32 * scale;
-            self.depth_m[pixel as usize] = z;
             if d == 0 || z > max_range {
                 continue;
             }
@@ -312,8 +309,17 @@ impl VoxelMap {
         }
     }
 
-    /// The state of a voxel (see the module docs).
-    pub fn state(&self, x: usize, y: usize, layer: usize) -> VoxelState {
+    /// The state of a voxel (see the module docs), given the depth frame
+    /// of the last [`step`](VoxelMap::step). Computed on demand: the
+    /// per-frame pipeline needs only the counts.
+    pub fn state(
+        &self,
+        x: usize,
+        y: usize,
+        layer: usize,
+        depth: &[u16],
+        depth_scale: f64,
+    ) -> VoxelState {
         if self.count(x, y, layer) >= self.config.min_points {
             return VoxelState::Occupied;
         }
@@ -335,9 +341,7 @@ impl VoxelMap {
             return VoxelState::Unknown;
         }
         let (u, v) = self.intrinsics.distort_to_pixel(pc.x / pc.z, pc.y / pc.z);
-        // Nearest sampled pixel.
-        let step = self.config.pixel_step.max(1) as f64;
-        let (u, v) = ((u / step).round() * step, (v / step).round() * step);
+        let (u, v) = (u.round(), v.round());
         if u < 0.0
             || v < 0.0
             || u >= self.intrinsics.width as f64
@@ -346,7 +350,7 @@ impl VoxelMap {
             return VoxelState::Unknown;
         }
         let measured =
-            self.depth_m[v as usize * self.intrinsics.width as usize + u as usize] as f64;
+            depth[v as usize * self.intrinsics.width as usize + u as usize] as f64 / depth_scale;
         if measured == 0.0 {
             return VoxelState::Unknown;
         }
@@ -414,17 +418,17 @@ mod tests {
         // Floor 2 m ahead: points at floor height, nothing above.
         let (x, y) = col(2.0, 0.0);
         assert!(map.count(x, y, floor) >= 3);
-        assert_eq!(map.state(x, y, floor), VoxelState::Occupied);
-        assert_eq!(map.state(x, y, knee), VoxelState::Free);
+        assert_eq!(map.state(x, y, floor, &depth, 5000.0), VoxelState::Occupied);
+        assert_eq!(map.state(x, y, knee, &depth, 5000.0), VoxelState::Free);
         // The wall's face at x = 3.0 holds points at knee height.
         let (x, y) = col(3.01, 0.0);
-        assert_eq!(map.state(x, y, knee), VoxelState::Occupied);
+        assert_eq!(map.state(x, y, knee, &depth, 5000.0), VoxelState::Occupied);
         // Behind the wall: hidden.
         let (x, y) = col(3.5, 0.0);
-        assert_eq!(map.state(x, y, knee), VoxelState::Unknown);
+        assert_eq!(map.state(x, y, knee, &depth, 5000.0), VoxelState::Unknown);
         // Behind the camera: outside the view.
         let (x, y) = col(-1.0, 0.0);
-        assert_eq!(map.state(x, y, floor), VoxelState::Unknown);
+        assert_eq!(map.state(x, y, floor, &depth, 5000.0), VoxelState::Unknown);
         let ([a, b, c], fitted) = map.floor();
         assert!(fitted);
         // The wall's foot (points within 3 cm of the floor) biases the fit by
