@@ -139,6 +139,13 @@ pub struct NavOutput {
     pub times: NavTimes,
 }
 
+/// The user's heading in the building frame: the direction of the camera's
+/// optical axis (+z) projected on the floor, radians from +x, counter-clockwise.
+pub fn camera_heading(world_from_camera: &Isometry3<f64>) -> f64 {
+    let forward = world_from_camera.rotation * Vector3::z();
+    forward.y.atan2(forward.x)
+}
+
 /// The pipeline.
 pub struct Navigator {
     config: NavigatorConfig,
@@ -240,8 +247,7 @@ impl Navigator {
         let t1 = Instant::now();
         times.odometry_ms = ms(t0, t1);
         let position = Vector2::new(pose.translation.x, pose.translation.y);
-        let forward = pose.rotation * Vector3::z();
-        let heading = forward.y.atan2(forward.x);
+        let heading = camera_heading(&pose);
         let mut out = NavOutput {
             cue: Cue::StopScan,
             stop: None,
@@ -308,8 +314,11 @@ impl Navigator {
         let Some(goal_m) = self.goal else {
             return Some(StopReason::NoGoal);
         };
-        let goal = self.gtm.cell_of(goal_m)?;
+        let goal = self.goal_cell(goal_m)?;
         let start = self.start_cell(position)?;
+        if self.planned && self.planner.goal() != Some(goal) {
+            self.planned = false;
+        }
         if !self.planned {
             self.planner.reset(start, goal).ok()?;
             self.planned = true;
@@ -335,10 +344,49 @@ impl Navigator {
     /// within the body radius.
     fn start_cell(&self, position: Vector2<f64>) -> Option<(usize, usize)> {
         let here = self.gtm.cell_of(position)?;
+        Some(
+            self.nearest_unblocked(here, self.config.body_radius_m)
+                .unwrap_or(here),
+        )
+    }
+
+    /// The cell the plan leads to: the goal's own cell, or, when that is
+    /// blocked (a door, a counter or a printer stands against a wall, and a
+    /// drifted pose can put the mapped wall over the goal), the nearest
+    /// unblocked cell within [`GOAL_SNAP_M`]: the one already planned to
+    /// while it stays unblocked, so the plan is not restarted every frame.
+    fn goal_cell(&self, goal_m: Vector2<f64>) -> Option<(usize, usize)> {
+        let goal = self.gtm.cell_of(goal_m)?;
+        if !self.weights.is_blocked(goal.0, goal.1) {
+            return Some(goal);
+        }
+        if let Some(g) = self.planner.goal().filter(|_| self.planned)
+            && !self.weights.is_blocked(g.0, g.1)
+            && (self.gtm.centre(g) - goal_m).norm() <= GOAL_SNAP_M
+        {
+            return Some(g);
+        }
+        Some(self.nearest_unblocked(goal, GOAL_SNAP_M).unwrap_or(goal))
+    }
+
+    /// Where Arrived is judged: the goal, or the cell the plan leads to when
+    /// the goal itself cannot be reached.
+    fn arrival_point(&self, goal_m: Vector2<f64>) -> Vector2<f64> {
+        match (self.gtm.cell_of(goal_m), self.planner.goal()) {
+            (Some(own), Some(planned)) if self.planned && own != planned => {
+                self.gtm.centre(planned)
+            }
+            _ => goal_m,
+        }
+    }
+
+    /// The nearest cell to `here` within `radius_m` that is not blocked
+    /// (`here` itself if it is not); ties go to the first in row order.
+    fn nearest_unblocked(&self, here: (usize, usize), radius_m: f64) -> Option<(usize, usize)> {
         if !self.weights.is_blocked(here.0, here.1) {
             return Some(here);
         }
-        let r = (self.config.body_radius_m / self.gtm.cell_m()).ceil() as i64;
+        let r = (radius_m / self.gtm.cell_m()).ceil() as i64;
         let mut best: Option<(i64, (usize, usize))> = None;
         for dj in -r..=r {
             for di in -r..=r {
@@ -359,7 +407,7 @@ impl Navigator {
                 }
             }
         }
-        Some(best.map_or(here, |b| b.1))
+        best.map(|b| b.1)
     }
 
     /// Waypoint and cue; `Some(reason)` for Stop & Scan.
@@ -374,7 +422,7 @@ impl Navigator {
         if tracking == TrackingState::Lost {
             return Some(StopReason::TrackingLost);
         }
-        let goal = self.goal?;
+        let goal = self.arrival_point(self.goal?);
         if (goal - position).norm() <= self.cues.config().arrive_m {
             out.cue = self.cues.arrive(t_s);
             return None;
@@ -486,6 +534,11 @@ impl Navigator {
     }
 }
 
+/// How far from a blocked goal the plan may end instead, m: the body radius
+/// and a wall's worth of pose drift (a POI at a door or a counter is reached
+/// when the user stands in front of it).
+pub const GOAL_SNAP_M: f64 = 0.75;
+
 /// Straight for this long without moving means blocked, s (a walking
 /// person covers a metre in that time).
 const STALL_S: f64 = 1.5;
@@ -596,5 +649,47 @@ mod tests {
             pose_override: Some(pose),
         });
         assert_eq!((out.cue, out.stop), (Cue::Arrived, None));
+    }
+
+    #[test]
+    fn a_goal_inside_a_wall_is_reached_in_front_of_it() {
+        // A wall across x = 8 m; the goal (a door in it, say) lies in the
+        // wall. The plan ends at the nearest cell the body fits, and Arrived
+        // is said there.
+        let (mut nav, k, pose) = navigator();
+        let (rgb, depth) = blank(&k);
+        nav.gtm.begin_update();
+        for j in 0..nav.gtm.height() {
+            for _ in 0..10 {
+                nav.gtm.observe(160, j, nav.gtm.rule().hit);
+            }
+        }
+        nav.chamfer.update(&nav.gtm);
+        nav.weights.update(&nav.gtm, &nav.chamfer);
+        let goal = Vector2::new(8.02, 5.0);
+        assert!(nav.weights.is_blocked(160, 100));
+        nav.set_goal(goal);
+        let frame = |t_s: f64, pose: Isometry3<f64>| NavFrame {
+            t_s,
+            rgb: &rgb,
+            depth: &depth,
+            depth_scale: 5000.0,
+            gyro_cur_from_prev: None,
+            pose_override: Some(pose),
+        };
+        let out = nav.step(&frame(0.0, pose));
+        assert!(out.path_cost_m.is_some(), "{:?}", out.stop);
+        let end = nav.global_map().centre(*nav.path().last().expect("a path"));
+        assert!(
+            (end - goal).norm() <= GOAL_SNAP_M && end.x <= 8.0 - 0.25,
+            "the plan ends in front of the wall: {end:?}"
+        );
+        // Standing there is arriving; standing at the wall's inflation edge
+        // farther along it is not.
+        let at = |x: f64, y: f64| world_from_camera(Vector3::new(x, y, 1.6), 0.0, 0.3, 0.0);
+        let out = nav.step(&frame(0.1, at(end.x, end.y)));
+        assert_eq!(out.cue, Cue::Arrived);
+        let out = nav.step(&frame(0.2, at(end.x, end.y + 1.0)));
+        assert_ne!(out.cue, Cue::Arrived);
     }
 }

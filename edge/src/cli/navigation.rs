@@ -162,6 +162,8 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
             cue: out.cue,
             stop: out.stop,
             waypoint: out.waypoint.map(|w| [w.at.x, w.at.y]),
+            heading_error_deg: None,
+            tracking: out.tracking,
         });
     }
     let frame_ms = Quantiles::of(&totals);

@@ -615,26 +615,47 @@ fn ms(a: Instant, b: Instant) -> f64 {
 }
 
 /// Rotation of the camera between two times from gyroscope samples (rad/s,
-/// camera frame): `cur_from_prev`, integrating the rates over `(t0, t1]`.
+/// camera frame, each the rate over the interval that ends at its time):
+/// `cur_from_prev`, integrating the rates over `(t0, t1]`.
+///
+/// The newest sample usually predates the frame (an IMU sample arrives every
+/// 5 ms at 200 Hz; the frame's time falls anywhere in between), so the last
+/// rate is held up to `t1`: stopping at the last sample would under-read
+/// every turn by up to a sixth of the frame interval (measured in the closed
+/// loop: gyro 0.75-0.8x the true rotation per frame). The next call starts
+/// at `t1`, so no interval is counted twice.
 pub fn integrate_gyro(samples: &[(f64, Vector3<f64>)], t0: f64, t1: f64) -> Option<Rotation3<f64>> {
     let start = samples.partition_point(|s| s.0 <= t0);
     let mut prev_from_cur = Rotation3::identity();
     let mut t = t0;
-    let mut any = false;
+    // The newest sample read: (time, rate); before the interval if none in it.
+    let mut newest = start.checked_sub(1).map(|i| samples[i]);
     for s in &samples[start..] {
         let end = s.0.min(t1);
         if end > t {
             // Body rates: orientation prev_from_cur grows by exp(w dt).
             prev_from_cur *= Rotation3::new(s.1 * (end - t));
             t = end;
-            any = true;
+            newest = Some(*s);
         }
         if s.0 >= t1 {
             break;
         }
     }
-    any.then(|| prev_from_cur.inverse())
+    let (newest_t, rate) = newest?;
+    if t < t1 {
+        // A gyroscope that went quiet is no rotation prior.
+        if t1 - newest_t > MAX_GYRO_HOLD_S {
+            return None;
+        }
+        prev_from_cur *= Rotation3::new(rate * (t1 - t));
+    }
+    Some(prev_from_cur.inverse())
 }
+
+/// How long the newest gyroscope rate may be held to the frame's time, s
+/// (a few samples at 200 Hz; beyond it the gyroscope is taken as silent).
+pub const MAX_GYRO_HOLD_S: f64 = 0.02;
 
 #[cfg(test)]
 mod tests {
@@ -697,5 +718,33 @@ mod tests {
                 .all(|o| o.health.state == TrackingState::Ok),
             "tracking recovers"
         );
+    }
+
+    #[test]
+    fn gyro_integration_covers_the_whole_frame_interval() {
+        // 90 deg/s about the camera's y axis, sampled at 200 Hz with the
+        // samples 5 ms out of step with the 30 Hz frames, as in the simulator.
+        let rate = Vector3::new(0.0, 90f64.to_radians(), 0.0);
+        let samples: Vec<(f64, Vector3<f64>)> = (0..200)
+            .map(|i| (i as f64 * 0.005 + 0.0025, rate))
+            .collect();
+        let mut total = 0.0;
+        for f in 1..25 {
+            let (t0, t1) = ((f - 1) as f64 / 30.0, f as f64 / 30.0);
+            let r = integrate_gyro(&samples, t0, t1).expect("samples cover the frames");
+            let expected = 90.0 / 30.0;
+            assert!(
+                (r.angle().to_degrees() - expected).abs() < 1e-9,
+                "frame {f}: {} deg, expected {expected}",
+                r.angle().to_degrees()
+            );
+            // cur_from_prev of a turn about +y is a rotation about -y.
+            assert!(r.scaled_axis().y < 0.0);
+            total += r.angle().to_degrees();
+        }
+        assert!((total - 24.0 * 3.0).abs() < 1e-6);
+        // A gyroscope that stopped reporting is no prior.
+        assert!(integrate_gyro(&samples, 1.5, 1.5 + 1.0 / 30.0).is_none());
+        assert!(integrate_gyro(&[], 0.0, 0.1).is_none());
     }
 }

@@ -23,10 +23,11 @@ use super::recording::{CAMERA_HZ, STAND_S, TICK_HZ, scripted_path};
 use super::render::{RenderSettings, Renderer, RgbdFrame};
 use super::scene::LevelScene;
 use super::walker::{Walker, WalkerParams};
+use crate::angle::wrap_angle;
 use crate::camera::Intrinsics;
 use crate::guidance::StopReason;
 use crate::initialisation::{InitConfig, InitInput, initialise, mean};
-use crate::navigator::{NavFrame, NavOutput, NavTimes, Navigator, NavigatorConfig};
+use crate::navigator::{NavFrame, NavOutput, NavTimes, Navigator, NavigatorConfig, camera_heading};
 use crate::odometry::{TrackingState, integrate_gyro};
 use crate::stats::Quantiles;
 
@@ -125,6 +126,11 @@ pub struct TraceFrame {
     pub stop: Option<StopReason>,
     /// The waypoint, m.
     pub waypoint: Option<[f64; 2]>,
+    /// Estimated minus true heading, degrees in (-180, 180] (None without
+    /// ground truth, as in `replay`).
+    pub heading_error_deg: Option<f64>,
+    /// The odometry's verdict.
+    pub tracking: TrackingState,
 }
 
 /// What a run did (the report of `wayfinder-edge simulate`).
@@ -375,6 +381,11 @@ pub fn simulate(
                             cue: out.cue,
                             stop: out.stop,
                             waypoint: out.waypoint.map(|w| [w.at.x, w.at.y]),
+                            heading_error_deg: Some(
+                                wrap_angle(camera_heading(&out.pose) - camera_heading(&pose))
+                                    .to_degrees(),
+                            ),
+                            tracking: out.tracking,
                         });
                     }
                     if out.cue == Cue::Arrived {
