@@ -3,6 +3,7 @@
 //!
 //! - [`building`]: the building file format `wayfinder-building/1`
 //!   (`shared/spec/building-format.md`), parsed and validated in full.
+//! - [`catalog`]: stored buildings and POIs as the server's APIs carry them.
 //! - [`cue`]: the haptic cues and their vest wire values.
 //! - [`log_odds`]: the global traversability map's cell rule (log-odds,
 //!   clamped fusion, states), shared by wearable and server.
@@ -12,6 +13,7 @@
 //! building frame x east, y north, z up, origin at the GPS anchor.
 
 pub mod building;
+pub mod catalog;
 pub mod cue;
 pub mod log_odds;
 pub mod samples;

@@ -1,87 +1,77 @@
-//! The Wayfinder building server (skeleton: issue 5 builds the service).
+//! The Wayfinder building server: the POI databases that facility managers
+//! publish, served to wearables over HTTP (and, in the sync issue, Zenoh).
 //!
-//! Today it serves `GET /healthz` and `POST /v1/buildings/validate`, which
-//! checks a building file against `wayfinder-building/1` and answers the
-//! problems found, so facility managers can check files before the store
-//! exists. [`app`] builds the router; [`run`] serves it until `shutdown`.
+//! - [`store`]: the database (SQLite or PostgreSQL), the single source of
+//!   truth.
+//! - [`http`]: the HTTP API (`/v1`), one router per resource.
+//! - [`config`]: flags, environment and TOML file.
+//!
+//! [`run`] opens the store and serves until `shutdown` completes;
+//! [`serve`] does the same on a listener the caller bound (tests bind
+//! `127.0.0.1:0`).
+
+pub mod config;
+pub mod http;
+pub mod store;
 
 use std::future::Future;
-use std::net::SocketAddr;
+use std::sync::Arc;
 
-use axum::Json;
-use axum::Router;
-use axum::http::StatusCode;
-use axum::routing::{get, post};
-use serde_json::{Value, json};
-use wayfinder_api::Building;
+use anyhow::{Context, Result};
+use tokio::net::TcpListener;
 
-/// The HTTP router.
-pub fn app() -> Router {
-    Router::new()
-        .route("/healthz", get(|| async { "ok" }))
-        .route("/v1/buildings/validate", post(validate))
-}
+pub use config::Config;
+pub use http::{AppState, app};
+pub use store::Store;
 
-/// Checks a building document; 200 with its summary, or 422 with every
-/// problem by field.
-async fn validate(body: String) -> (StatusCode, Json<Value>) {
-    match Building::from_json(&body) {
-        Ok(b) => (
-            StatusCode::OK,
-            Json(json!({ "name": b.name, "levels": b.levels.len(), "pois": b.pois.len() })),
-        ),
-        Err(e) => (
-            StatusCode::UNPROCESSABLE_ENTITY,
-            Json(json!({
-                "error": e.first().to_string(),
-                "problems": e.problems.iter().map(|p| json!({ "field": p.field, "message": p.message })).collect::<Vec<_>>(),
-            })),
-        ),
-    }
-}
-
-/// Serves [`app`] on `addr` until `shutdown` completes.
+/// Opens the store named by `config`, serves HTTP on its address until
+/// `shutdown` completes, then closes the store.
 pub async fn run(
-    addr: SocketAddr,
+    config: Config,
     shutdown: impl Future<Output = ()> + Send + 'static,
-) -> anyhow::Result<()> {
-    let listener = tokio::net::TcpListener::bind(addr).await?;
+) -> Result<()> {
+    let store = Store::open(&config.db)
+        .await
+        .with_context(|| format!("cannot open the database {}", redact(&config.db)))?;
+    tracing::info!(db = %redact(&config.db), "store open, migrations applied");
+    let listener = TcpListener::bind(config.http)
+        .await
+        .with_context(|| format!("cannot listen on {}", config.http))?;
+    let state = AppState {
+        store: store.clone(),
+        admin_token: config.admin_token.map(Arc::from),
+    };
+    let served = serve(listener, state, shutdown).await;
+    store.close().await;
+    served
+}
+
+/// Serves [`app`] on `listener` until `shutdown` completes; requests in
+/// flight finish first.
+pub async fn serve(
+    listener: TcpListener,
+    state: AppState,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> Result<()> {
     tracing::info!("listening on http://{}", listener.local_addr()?);
-    axum::serve(listener, app())
+    axum::serve(listener, app(state))
         .with_graceful_shutdown(shutdown)
-        .await?;
+        .await
+        .context("serving HTTP")?;
+    tracing::info!("shut down");
     Ok(())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use axum::body::Body;
-    use axum::http::Request;
-    use tower::ServiceExt;
-
-    #[tokio::test]
-    async fn validate_names_the_bad_field() {
-        let body = wayfinder_api::samples::OFFICE.replace("\"Room 101C\"", "\"Printer room\"");
-        let res = app()
-            .oneshot(
-                Request::post("/v1/buildings/validate")
-                    .body(Body::from(body))
-                    .expect("request"),
-            )
-            .await
-            .expect("response");
-        assert_eq!(res.status(), StatusCode::UNPROCESSABLE_ENTITY);
-        let bytes = axum::body::to_bytes(res.into_body(), 1 << 20)
-            .await
-            .expect("body");
-        let v: Value = serde_json::from_slice(&bytes).expect("json");
-        assert!(
-            v["error"]
-                .as_str()
-                .expect("error")
-                .contains("duplicate POI name"),
-            "{v}"
-        );
+/// A database URL without its password, for logs.
+pub fn redact(url: &str) -> String {
+    match (url.find("://"), url.rfind('@')) {
+        (Some(s), Some(at)) if at > s => {
+            let creds = &url[s + 3..at];
+            match creds.split_once(':') {
+                Some((user, _)) => format!("{}{user}:***{}", &url[..s + 3], &url[at..]),
+                None => url.to_string(),
+            }
+        }
+        _ => url.to_string(),
     }
 }

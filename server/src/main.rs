@@ -1,28 +1,158 @@
-//! `wayfinder-server`: parses the command line, sets up logging and serves.
+//! `wayfinder-server`: parses the command line, sets up logging and serves
+//! (or manages tokens).
 
 use std::net::SocketAddr;
+use std::path::PathBuf;
 
-use clap::Parser;
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use wayfinder_server::config::Given;
+use wayfinder_server::store::Store;
+use wayfinder_server::store::tokens::Role;
 
-/// The Wayfinder building server.
+/// The Wayfinder building server: POI databases and shared maps.
 #[derive(Debug, Parser)]
 #[command(name = "wayfinder-server", version, about)]
 struct Cli {
-    /// HTTP listen address.
-    #[arg(long, env = "WAYFINDER_HTTP", default_value = "127.0.0.1:8080")]
-    http: SocketAddr,
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    serve: Settings,
+}
+
+/// Where the store is and where to listen.
+#[derive(Debug, Clone, Args)]
+struct Settings {
+    /// Database: sqlite://PATH (created if missing) or postgres://USER@HOST/DB
+    /// [default: sqlite://wayfinder-data/wayfinder.db]
+    #[arg(long, env = "WAYFINDER_DB", global = true)]
+    db: Option<String>,
+    /// HTTP listen address [default: 127.0.0.1:8080]
+    #[arg(long, env = "WAYFINDER_HTTP", global = true)]
+    http: Option<SocketAddr>,
+    /// TOML file with the same settings (db, http); flags and the
+    /// environment win over it
+    #[arg(long, env = "WAYFINDER_CONFIG", global = true)]
+    config: Option<PathBuf>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Serve HTTP (the default)
+    Serve,
+    /// API tokens
+    #[command(subcommand)]
+    Token(TokenCommand),
+}
+
+#[derive(Debug, Subcommand)]
+enum TokenCommand {
+    /// Make a token and print it once (its last line of output); only its
+    /// hash is stored
+    Create {
+        /// admin, manager or device
+        #[arg(long, value_parser = parse_role)]
+        role: Role,
+        /// A building a manager token may change (repeatable); the building
+        /// need not exist yet
+        #[arg(long = "building")]
+        buildings: Vec<String>,
+        /// A note on who holds it
+        #[arg(long)]
+        label: Option<String>,
+    },
+    /// Revoke a token by id
+    Revoke {
+        /// The id `create` printed
+        id: i64,
+    },
+}
+
+fn parse_role(text: &str) -> Result<Role, String> {
+    Role::parse(text)
+        .ok_or_else(|| format!("unknown role \"{text}\": use admin, manager or device"))
 }
 
 #[tokio::main]
-async fn main() -> anyhow::Result<()> {
+async fn main() -> Result<()> {
     let cli = Cli::parse();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
         )
+        .with_writer(std::io::stderr)
         .init();
-    let shutdown = async {
+    let config = Given {
+        db: cli.serve.db,
+        http: cli.serve.http,
+        config_file: cli.serve.config,
+        admin_token: std::env::var("WAYFINDER_ADMIN_TOKEN").ok(),
+    }
+    .resolve()?;
+    match cli.command {
+        None | Some(Command::Serve) => {
+            let shutdown = async {
+                shutdown_signal().await;
+                tracing::info!("shutting down: finishing requests in flight");
+            };
+            wayfinder_server::run(config, shutdown).await
+        }
+        Some(Command::Token(cmd)) => {
+            let store = Store::open(&config.db).await.with_context(|| {
+                format!(
+                    "cannot open the database {}",
+                    wayfinder_server::redact(&config.db)
+                )
+            })?;
+            match cmd {
+                TokenCommand::Create {
+                    role,
+                    buildings,
+                    label,
+                } => {
+                    let (token, id) = store
+                        .create_token(role, &buildings, label.as_deref())
+                        .await?;
+                    eprintln!(
+                        "token {id} ({}{}): keep it safe, it is shown only this once",
+                        role.as_str(),
+                        if buildings.is_empty() {
+                            String::new()
+                        } else {
+                            format!(" of {}", buildings.join(", "))
+                        }
+                    );
+                    println!("{token}");
+                }
+                TokenCommand::Revoke { id } => {
+                    store.revoke_token(id).await?;
+                    println!("token {id} revoked");
+                }
+            }
+            store.close().await;
+            Ok(())
+        }
+    }
+}
+
+/// Ctrl-C or SIGTERM (systemd, containers).
+async fn shutdown_signal() {
+    let ctrl_c = async {
         let _ = tokio::signal::ctrl_c().await;
     };
-    wayfinder_server::run(cli.http, shutdown).await
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        () = ctrl_c => {}
+        () = term => {}
+    }
 }

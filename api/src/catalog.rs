@@ -1,0 +1,143 @@
+//! The building catalogue as the server's APIs carry it: stored buildings,
+//! their levels and points of interest, with the ids the store gave them,
+//! and the requests that change them.
+//!
+//! These are the JSON bodies of `/v1/buildings...` (and, in the sync issue,
+//! of the Zenoh queryables). Units and frames as in the building format:
+//! metres in the building frame, WGS84 degrees for `origin`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::building::{GeoPoint, PoiKind, Wall};
+
+/// A stored building (without its POIs, which are listed separately).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BuildingRecord {
+    /// The store's id.
+    pub id: i64,
+    /// Unique display name.
+    pub name: String,
+    /// Street address.
+    pub address: Option<String>,
+    /// GPS position of the building frame's origin.
+    pub origin: GeoPoint,
+    /// Bearing of the building's +y axis, degrees clockwise from true north.
+    pub north_deg: f64,
+    /// Whether anyone may read it without a token.
+    pub public: bool,
+    /// The floors (walls included, clutter never).
+    pub levels: Vec<LevelRecord>,
+    /// How many POIs it has.
+    pub poi_count: i64,
+    /// Counts every import and change of the building or its POIs.
+    pub revision: i64,
+    /// Distance from the searched position, m (GPS searches only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance_m: Option<f64>,
+}
+
+/// A stored level.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LevelRecord {
+    /// Level number.
+    pub level: i32,
+    /// Display name.
+    pub name: Option<String>,
+    /// Extent in x and y, m.
+    pub size: [f64; 2],
+    /// Ceiling height, m.
+    pub ceiling: f64,
+    /// The floor plan's walls.
+    pub walls: Vec<Wall>,
+}
+
+/// A stored point of interest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PoiRecord {
+    /// The store's id.
+    pub id: i64,
+    /// The building's id.
+    pub building_id: i64,
+    /// Unique name within the building.
+    pub name: String,
+    /// What kind of place it is.
+    pub kind: PoiKind,
+    /// Its level.
+    pub level: i32,
+    /// Position on the level's floor, m.
+    pub at: [f64; 2],
+    /// Other names people use.
+    pub aliases: Vec<String>,
+    /// Where it came from, e.g. `osm:way/123456` (None: typed in).
+    pub source: Option<String>,
+    /// Licence and attribution of the source data, e.g. `ODbL (c)
+    /// OpenStreetMap contributors`.
+    pub licence: Option<String>,
+}
+
+/// A new or replacing POI (`POST` and `PUT /v1/buildings/{id}/pois...`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoiInput {
+    /// Unique name within the building.
+    pub name: String,
+    /// What kind of place it is.
+    pub kind: PoiKind,
+    /// Its level (must exist).
+    pub level: i32,
+    /// Position on the level's floor, m (must lie inside the level).
+    pub at: [f64; 2],
+    /// Other names people use.
+    #[serde(default)]
+    pub aliases: Vec<String>,
+    /// Where it came from.
+    #[serde(default)]
+    pub source: Option<String>,
+    /// Licence and attribution of the source data.
+    #[serde(default)]
+    pub licence: Option<String>,
+}
+
+/// A change to a building's own fields (`PATCH /v1/buildings/{id}`); absent
+/// fields stay as they are.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BuildingPatch {
+    /// New unique name.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// New address (`null` clears it: send `""`).
+    #[serde(default)]
+    pub address: Option<String>,
+    /// New GPS anchor.
+    #[serde(default)]
+    pub origin: Option<GeoPoint>,
+    /// New bearing of +y, degrees.
+    #[serde(default)]
+    pub north_deg: Option<f64>,
+    /// Readable without a token.
+    #[serde(default)]
+    pub public: Option<bool>,
+}
+
+/// An error answer of the server's HTTP API.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ErrorBody {
+    /// What went wrong, in a sentence fit to be shown or read aloud.
+    pub error: String,
+    /// The field at fault (a JSON path such as `pois[1].at`), if one is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub field: Option<String>,
+    /// Every problem, when there are several.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub problems: Vec<FieldProblem>,
+}
+
+/// One problem of a rejected document.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FieldProblem {
+    /// JSON path of the field.
+    pub field: String,
+    /// What is wrong.
+    pub message: String,
+}

@@ -1,0 +1,126 @@
+//! `/v1/buildings/{id}/pois`: search a building's POIs, add, replace and
+//! delete them.
+
+use std::collections::HashMap;
+
+use axum::extract::{Path, Query, State};
+use axum::http::StatusCode;
+use axum::routing::get;
+use axum::{Json, Router};
+use wayfinder_api::building::PoiKind;
+use wayfinder_api::catalog::{PoiInput, PoiRecord};
+
+use super::AppState;
+use super::auth::{Caller, Signed};
+use super::buildings::readable;
+use super::error::ApiError;
+use super::extract::{JsonBody, parse_id};
+use crate::store::pois::PoiQuery;
+
+/// The routes.
+pub fn router() -> Router<AppState> {
+    Router::new()
+        .route("/v1/buildings/{id}/pois", get(list).post(create))
+        .route(
+            "/v1/buildings/{id}/pois/{poi_id}",
+            get(read).put(replace).delete(delete),
+        )
+}
+
+/// `GET /v1/buildings/{id}/pois?q=&kind=&level=`.
+async fn list(
+    State(state): State<AppState>,
+    caller: Caller,
+    Path(id): Path<String>,
+    Query(params): Query<HashMap<String, String>>,
+) -> Result<Json<Vec<PoiRecord>>, ApiError> {
+    let mut query = PoiQuery::default();
+    for (key, value) in &params {
+        match key.as_str() {
+            "q" => {
+                if value.len() > 200 {
+                    return Err(ApiError::bad_field("q", "longer than 200 bytes"));
+                }
+                query.q = Some(value.clone());
+            }
+            "kind" => {
+                query.kind = Some(
+                    PoiKind::ALL
+                        .into_iter()
+                        .find(|k| k.as_str() == value.trim().to_lowercase())
+                        .ok_or_else(|| {
+                            let kinds: Vec<&str> =
+                                PoiKind::ALL.iter().map(|k| k.as_str()).collect();
+                            ApiError::bad_field(
+                                "kind",
+                                format!("unknown kind \"{value}\" (kinds: {})", kinds.join(", ")),
+                            )
+                        })?,
+                )
+            }
+            "level" => {
+                query.level = Some(value.trim().parse::<i32>().map_err(|_| {
+                    ApiError::bad_field("level", format!("must be an integer, got \"{value}\""))
+                })?)
+            }
+            other => {
+                return Err(ApiError::bad_field(
+                    other,
+                    "unknown parameter (use q, kind and level)",
+                ));
+            }
+        }
+    }
+    let b = readable(&state, &caller, &id).await?;
+    Ok(Json(state.store.pois(b.id, &query).await?))
+}
+
+/// `GET /v1/buildings/{id}/pois/{poi_id}`.
+async fn read(
+    State(state): State<AppState>,
+    caller: Caller,
+    Path((id, poi_id)): Path<(String, String)>,
+) -> Result<Json<PoiRecord>, ApiError> {
+    let b = readable(&state, &caller, &id).await?;
+    let poi_id = parse_id("poi_id", &poi_id)?;
+    Ok(Json(state.store.poi(b.id, poi_id).await?))
+}
+
+/// `POST /v1/buildings/{id}/pois`: 201 with the stored POI.
+async fn create(
+    State(state): State<AppState>,
+    caller: Signed,
+    Path(id): Path<String>,
+    JsonBody(input): JsonBody<PoiInput>,
+) -> Result<(StatusCode, Json<PoiRecord>), ApiError> {
+    let b = readable(&state, &caller, &id).await?;
+    caller.must_manage(&b.name)?;
+    let poi = state.store.create_poi(b.id, &input).await?;
+    Ok((StatusCode::CREATED, Json(poi)))
+}
+
+/// `PUT /v1/buildings/{id}/pois/{poi_id}`: replaces every field.
+async fn replace(
+    State(state): State<AppState>,
+    caller: Signed,
+    Path((id, poi_id)): Path<(String, String)>,
+    JsonBody(input): JsonBody<PoiInput>,
+) -> Result<Json<PoiRecord>, ApiError> {
+    let b = readable(&state, &caller, &id).await?;
+    caller.must_manage(&b.name)?;
+    let poi_id = parse_id("poi_id", &poi_id)?;
+    Ok(Json(state.store.replace_poi(b.id, poi_id, &input).await?))
+}
+
+/// `DELETE /v1/buildings/{id}/pois/{poi_id}`: 204.
+async fn delete(
+    State(state): State<AppState>,
+    caller: Signed,
+    Path((id, poi_id)): Path<(String, String)>,
+) -> Result<StatusCode, ApiError> {
+    let b = readable(&state, &caller, &id).await?;
+    caller.must_manage(&b.name)?;
+    let poi_id = parse_id("poi_id", &poi_id)?;
+    state.store.delete_poi(b.id, poi_id).await?;
+    Ok(StatusCode::NO_CONTENT)
+}
