@@ -7,6 +7,7 @@
 //! - [`cue`]: the haptic cues and their vest wire values.
 //! - [`log_odds`]: the global traversability map's cell rule (log-odds,
 //!   clamped fusion, states), shared by wearable and server.
+//! - [`map_tiles`]: shared maps on the wire: tiles, uploads, downloads.
 //! - [`samples`]: the sample buildings shipped with the project.
 //!
 //! Frames and units follow the spec: metres, degrees at the file boundary,
@@ -16,6 +17,7 @@ pub mod building;
 pub mod catalog;
 pub mod cue;
 pub mod log_odds;
+pub mod map_tiles;
 pub mod samples;
 
 pub use building::{Building, BuildingError, Level, Poi, PoiKind};

@@ -15,7 +15,6 @@ pub mod http;
 pub mod store;
 
 use std::future::Future;
-use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use tokio::net::TcpListener;
@@ -37,10 +36,7 @@ pub async fn run(
     let listener = TcpListener::bind(config.http)
         .await
         .with_context(|| format!("cannot listen on {}", config.http))?;
-    let state = AppState {
-        store: store.clone(),
-        admin_token: config.admin_token.map(Arc::from),
-    };
+    let state = AppState::new(store.clone(), config.admin_token.as_deref());
     let served = serve(listener, state, shutdown).await;
     store.close().await;
     served

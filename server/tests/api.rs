@@ -2,8 +2,6 @@
 //! SQLite and PostgreSQL, one test on a real socket, and the `token`
 //! command of the real binary.
 
-use std::sync::Arc;
-
 use axum::Router;
 use axum::body::Body;
 use axum::http::{Method, Request, StatusCode};
@@ -24,10 +22,7 @@ struct Api {
 impl Api {
     fn new(store: Store) -> Api {
         let db = test_stores::label(&store);
-        let router = app(AppState {
-            store: store.clone(),
-            admin_token: Some(Arc::from(ADMIN)),
-        });
+        let router = app(AppState::new(store.clone(), Some(ADMIN)));
         Api { router, store, db }
     }
 
@@ -473,10 +468,7 @@ async fn the_server_answers_on_a_real_socket_and_shuts_down_gracefully() {
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
     let server = tokio::spawn(wayfinder_server::serve(
         listener,
-        AppState {
-            store: store.clone(),
-            admin_token: None,
-        },
+        AppState::new(store.clone(), None),
         async {
             let _ = stopped.await;
         },
@@ -542,4 +534,139 @@ async fn token_create_prints_the_token_last_and_it_works() {
         .expect("run");
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown role"));
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn wearables_upload_maps_and_everyone_downloads_and_exports_them() {
+    use wayfinder_api::map_tiles::{MapUpdate, TileDelta, TileId, TileSet};
+    for api in apis("http_maps").await {
+        let db = api.db;
+        let (_, b) = api.import(ADMIN, office()).await;
+        let id = b["id"].as_i64().expect("id");
+        let device = api.token(Role::Device, &[]).await;
+        let base = format!("/v1/buildings/{id}/levels/0");
+        // Cell (2, 1): an obstacle seen many times; cell (3, 1) free floor.
+        let update = MapUpdate {
+            tiles: vec![TileDelta {
+                tile: TileId { tx: 0, ty: 0 },
+                cells: vec![(256 + 2, 400), (256 + 3, -300)],
+            }],
+        };
+        let (s, _) = api
+            .call(
+                Method::POST,
+                &format!("{base}/map/updates"),
+                None,
+                Some(update.encode()),
+            )
+            .await;
+        assert_eq!(s, StatusCode::UNAUTHORIZED, "{db}");
+        let (s, merged) = api
+            .call(
+                Method::POST,
+                &format!("{base}/map/updates"),
+                Some(&device),
+                Some(update.encode()),
+            )
+            .await;
+        assert_eq!(s, StatusCode::OK, "{db}: {merged}");
+        assert_eq!(merged["version"], 1);
+        assert_eq!(merged["changed"], json!([[0, 0]]));
+        let (s, e) = api
+            .call(
+                Method::POST,
+                &format!("{base}/map/updates"),
+                Some(&device),
+                Some(b"WFMU junk".to_vec()),
+            )
+            .await;
+        assert_eq!(s, StatusCode::BAD_REQUEST, "{db}: {e}");
+        assert!(
+            e["error"].as_str().expect("message").contains("map update"),
+            "{e}"
+        );
+        let (s, _) = api
+            .call(
+                Method::POST,
+                "/v1/buildings/{id}/levels/7/map/updates"
+                    .replace("{id}", &id.to_string())
+                    .as_str(),
+                Some(&device),
+                Some(update.encode()),
+            )
+            .await;
+        assert_eq!(s, StatusCode::NOT_FOUND, "{db}: no level 7");
+
+        // Download: raw bytes, so call the router directly.
+        let get_bytes = |uri: String| {
+            let router = api.router.clone();
+            async move {
+                let res = router
+                    .oneshot(Request::get(uri).body(Body::empty()).expect("request"))
+                    .await
+                    .expect("response");
+                let status = res.status();
+                let headers = res.headers().clone();
+                let bytes = axum::body::to_bytes(res.into_body(), 64 << 20)
+                    .await
+                    .expect("body");
+                (status, headers, bytes)
+            }
+        };
+        let (s, h, bytes) = get_bytes(format!("{base}/map/tiles")).await;
+        assert_eq!(s, StatusCode::OK, "{db}");
+        assert_eq!(h["x-map-version"], "1");
+        let set = TileSet::decode(&bytes).expect("a tile set");
+        assert_eq!(set.tiles.len(), 1);
+        assert_eq!(set.tiles[0].cells[256 + 2], 350, "{db}: clamped at l_max");
+        assert_eq!(set.tiles[0].cells[256 + 3], -200, "{db}: clamped at l_min");
+        let (_, _, bytes) = get_bytes(format!("{base}/map/tiles?since=1")).await;
+        assert!(
+            TileSet::decode(&bytes).expect("set").tiles.is_empty(),
+            "{db}"
+        );
+        let (s, _, _) = get_bytes(format!("{base}/map/tiles?since=-1")).await;
+        assert_eq!(s, StatusCode::BAD_REQUEST);
+
+        // Exports: 40 x 20 m at 5 cm.
+        let (s, h, pgm) = get_bytes(format!("{base}/map.pgm")).await;
+        assert_eq!(s, StatusCode::OK, "{db}");
+        assert_eq!(h["content-type"], "image/x-portable-graymap");
+        let text = String::from_utf8_lossy(&pgm[..60]).to_string();
+        assert!(
+            text.starts_with("P5\n") && text.contains("800 400\n255\n"),
+            "{text}"
+        );
+        let pixels = &pgm[pgm.len() - 800 * 400..];
+        // Row 1 from the bottom is image row 398.
+        assert_eq!(pixels[398 * 800 + 2], 0, "occupied");
+        assert_eq!(pixels[398 * 800 + 3], 254, "free");
+        assert_eq!(pixels[0], 205, "unknown");
+        let (_, _, yaml) = get_bytes(format!("{base}/map.yaml")).await;
+        let yaml = String::from_utf8(yaml.to_vec()).expect("utf-8");
+        assert!(
+            yaml.contains("image: map.pgm") && yaml.contains("resolution: 0.05"),
+            "{yaml}"
+        );
+        let (s, h, png) = get_bytes(format!("{base}/map.png")).await;
+        assert_eq!(s, StatusCode::OK, "{db}");
+        assert_eq!(h["content-type"], "image/png");
+        let decoder = png::Decoder::new(std::io::Cursor::new(png.to_vec()));
+        let reader = decoder.read_info().expect("a PNG");
+        assert_eq!((reader.info().width, reader.info().height), (800, 400));
+
+        // Metrics count routes by pattern and map merges.
+        let (_, _, m) = get_bytes("/metrics".to_string()).await;
+        let m = String::from_utf8(m.to_vec()).expect("utf-8");
+        assert!(m.contains("wayfinder_map_merges_total 1"), "{m}");
+        assert!(
+            m.contains(r#"route="/v1/buildings/{id}/levels/{level}/map/updates""#),
+            "{m}"
+        );
+        assert!(
+            m.contains("wayfinder_http_request_duration_seconds_bucket"),
+            "{m}"
+        );
+        assert!(m.contains("wayfinder_db_pool_connections"), "{m}");
+    }
 }

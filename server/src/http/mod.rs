@@ -1,6 +1,7 @@
 //! The HTTP API, versioned under `/v1`: one router per resource
 //! ([`buildings`], [`pois`]), the error type ([`error`]), request readers
-//! ([`extract`]) and the caller's identity ([`auth`]).
+//! ([`extract`]), the caller's identity ([`auth`]), shared maps ([`maps`])
+//! and `/metrics` ([`metrics`]).
 //!
 //! Every request gets an `x-request-id` (kept if the client sent one) that
 //! the logs carry; bodies are limited to [`MAX_BODY_BYTES`].
@@ -9,6 +10,8 @@ pub mod auth;
 pub mod buildings;
 pub mod error;
 pub mod extract;
+pub mod maps;
+pub mod metrics;
 pub mod pois;
 
 use std::sync::Arc;
@@ -38,6 +41,19 @@ pub struct AppState {
     pub store: Store,
     /// The bootstrap admin token (`WAYFINDER_ADMIN_TOKEN`), if set.
     pub admin_token: Option<Arc<str>>,
+    /// Counters and histograms for `/metrics`.
+    pub metrics: Arc<metrics::Metrics>,
+}
+
+impl AppState {
+    /// State over a store, with fresh metrics.
+    pub fn new(store: Store, admin_token: Option<&str>) -> AppState {
+        AppState {
+            store,
+            admin_token: admin_token.map(Arc::from),
+            metrics: metrics::Metrics::new(),
+        }
+    }
 }
 
 /// The router, with its layers.
@@ -45,9 +61,12 @@ pub fn app(state: AppState) -> Router {
     let request_id = HeaderName::from_static("x-request-id");
     Router::new()
         .route("/healthz", get(healthz))
+        .route("/metrics", get(metrics::render))
         .merge(buildings::router())
         .merge(pois::router())
+        .merge(maps::router())
         .fallback(|| async { ApiError::new(StatusCode::NOT_FOUND, "no such route") })
+        .route_layer(axum::middleware::from_fn_with_state(state.clone(), metrics::track))
         .with_state(state)
         .layer(DefaultBodyLimit::max(MAX_BODY_BYTES))
         .layer(

@@ -11,9 +11,11 @@
 //!
 //! - [`buildings`]: import, search by name and by GPS, get, patch, delete.
 //! - [`pois`]: list and search, create, replace, delete.
+//! - [`maps`]: shared traversability maps: fused uploads, tiles, grids.
 //! - [`tokens`]: API tokens and their roles.
 
 pub mod buildings;
+pub mod maps;
 pub mod pois;
 pub mod tokens;
 
