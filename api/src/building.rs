@@ -31,6 +31,7 @@ pub const BODY_BAND_TOP_M: f64 = 1.8;
 
 /// One building: what is published plus the simulated scene.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Building {
     /// Always [`FORMAT`].
@@ -52,6 +53,7 @@ pub struct Building {
 
 /// A WGS84 position, degrees.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct GeoPoint {
     /// Latitude, degrees north, -90..=90.
@@ -62,6 +64,7 @@ pub struct GeoPoint {
 
 /// One floor of a building.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Level {
     /// Level number (0 = ground floor); unique within the building.
@@ -84,6 +87,7 @@ pub struct Level {
 /// A floor-to-ceiling wall: the rectangle of `thickness` centred on the
 /// segment `from`-`to`, flush with both endpoints.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Wall {
     /// One end of the centre line, metres.
@@ -127,6 +131,7 @@ impl Wall {
 /// An axis-aligned box that is not on the floor plan (table, chair, fridge,
 /// cubicle wall, or an overhang when `min[2] > 0`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct ClutterBox {
     /// What it is ("table", "wall shelf").
@@ -139,6 +144,7 @@ pub struct ClutterBox {
 
 /// The kinds of point of interest the spec allows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "lowercase")]
 #[allow(missing_docs)]
 pub enum PoiKind {
@@ -191,6 +197,7 @@ impl PoiKind {
 
 /// A point of interest: a reachable point on the floor of a level.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Poi {
     /// Unique name within the building ("Room 101C").

@@ -12,6 +12,7 @@ use crate::building::{GeoPoint, PoiKind, Wall};
 
 /// A stored building (without its POIs, which are listed separately).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct BuildingRecord {
     /// The store's id.
     pub id: i64,
@@ -38,6 +39,7 @@ pub struct BuildingRecord {
 
 /// A stored level.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct LevelRecord {
     /// Level number.
     pub level: i32,
@@ -53,6 +55,7 @@ pub struct LevelRecord {
 
 /// A stored point of interest.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct PoiRecord {
     /// The store's id.
     pub id: i64,
@@ -77,6 +80,7 @@ pub struct PoiRecord {
 
 /// A new or replacing POI (`POST` and `PUT /v1/buildings/{id}/pois...`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct PoiInput {
     /// Unique name within the building.
@@ -101,6 +105,7 @@ pub struct PoiInput {
 /// A change to a building's own fields (`PATCH /v1/buildings/{id}`); absent
 /// fields stay as they are.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct BuildingPatch {
     /// New unique name.
@@ -122,6 +127,7 @@ pub struct BuildingPatch {
 
 /// An error answer of the server's HTTP API.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ErrorBody {
     /// What went wrong, in a sentence fit to be shown or read aloud.
     pub error: String,
@@ -135,9 +141,36 @@ pub struct ErrorBody {
 
 /// One problem of a rejected document.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct FieldProblem {
     /// JSON path of the field.
     pub field: String,
     /// What is wrong.
     pub message: String,
+}
+
+/// Something an importer left out of a building, and why.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct SkippedItem {
+    /// Its id in the source, e.g. `osm:way/398056894`.
+    pub source: String,
+    /// Why, for a person.
+    pub reason: String,
+}
+
+/// The answer to an import: the stored building, and what the importer
+/// left out (empty for a building file).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ImportAnswer {
+    /// The stored building.
+    #[serde(flatten)]
+    pub building: BuildingRecord,
+    /// The source format: `wayfinder`, `osm` or `hulop`.
+    pub format: String,
+    /// Whether a building of that name was replaced.
+    pub replaced: bool,
+    /// What was left out.
+    pub skipped: Vec<SkippedItem>,
 }

@@ -4,6 +4,7 @@
 //! - [`store`]: the database (SQLite or PostgreSQL), the single source of
 //!   truth.
 //! - [`http`]: the HTTP API (`/v1`), one router per resource.
+//! - [`import`]: OpenStreetMap indoor and HULOP MapService importers.
 //! - [`config`]: flags, environment and TOML file.
 //!
 //! [`run`] opens the store and serves until `shutdown` completes;
@@ -12,6 +13,7 @@
 
 pub mod config;
 pub mod http;
+pub mod import;
 pub mod store;
 
 use std::future::Future;

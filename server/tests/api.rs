@@ -670,3 +670,143 @@ async fn wearables_upload_maps_and_everyone_downloads_and_exports_them() {
         assert!(m.contains("wayfinder_db_pool_connections"), "{m}");
     }
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn osm_and_hulop_files_import_with_sources_and_a_skip_report() {
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
+    let osm =
+        std::fs::read(data.join("osm-indoor-caserne-de-bonne/caserne.osm")).expect("caserne.osm");
+    let hulop = std::fs::read(data.join("hulop-mapservice-sample/MapData-sample.geojson"))
+        .expect("geojson");
+    for api in apis("http_importers").await {
+        let db = api.db;
+        let (s, e) = api
+            .call(
+                Method::POST,
+                "/v1/buildings/import",
+                Some(ADMIN),
+                Some(osm.clone()),
+            )
+            .await;
+        assert_eq!(
+            (s, e["field"].clone()),
+            (StatusCode::UNPROCESSABLE_ENTITY, json!("name")),
+            "{db}: {e}"
+        );
+        let (s, b) = api
+            .call(
+                Method::POST,
+                "/v1/buildings/import?name=Caserne%20de%20Bonne",
+                Some(ADMIN),
+                Some(osm.clone()),
+            )
+            .await;
+        assert_eq!(s, StatusCode::CREATED, "{db}: {b}");
+        assert_eq!(b["format"], "osm");
+        assert!(b["poi_count"].as_i64().expect("count") >= 40, "{b}");
+        assert!(!b["skipped"].as_array().expect("skipped").is_empty());
+        let id = b["id"].as_i64().expect("id");
+        let (_, found) = api
+            .get(&format!("/v1/buildings/{id}/pois?q=decathlon&level=1"))
+            .await;
+        assert_eq!(found.as_array().expect("array").len(), 1, "{db}: {found}");
+        assert!(
+            found[0]["source"]
+                .as_str()
+                .expect("source")
+                .starts_with("osm:way/")
+        );
+        assert!(
+            found[0]["licence"]
+                .as_str()
+                .expect("licence")
+                .contains("OpenStreetMap")
+        );
+        let (_, near) = api
+            .get("/v1/buildings?lat=45.1838&lon=5.7236&radius_m=500")
+            .await;
+        assert_eq!(near[0]["id"], id, "{db}: found by GPS");
+
+        let (s, h) = api
+            .call(
+                Method::POST,
+                "/v1/buildings/import",
+                Some(ADMIN),
+                Some(hulop.clone()),
+            )
+            .await;
+        assert_eq!(s, StatusCode::CREATED, "{db}: {h}");
+        assert_eq!(
+            (h["format"].clone(), h["name"].clone()),
+            (json!("hulop"), json!("Sample building"))
+        );
+        let (s, e) = api
+            .call(
+                Method::POST,
+                "/v1/buildings/import?format=osm",
+                Some(ADMIN),
+                Some(b"<osm".to_vec()),
+            )
+            .await;
+        assert_eq!(s, StatusCode::BAD_REQUEST, "{db}: {e}");
+        let (s, e) = api
+            .call(
+                Method::POST,
+                "/v1/buildings/import?format=gpx",
+                Some(ADMIN),
+                Some(osm.clone()),
+            )
+            .await;
+        assert_eq!(
+            (s, e["field"].clone()),
+            (StatusCode::BAD_REQUEST, json!("format")),
+            "{db}"
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn the_openapi_document_lists_every_route() {
+    let api = Api::new(Store::open("sqlite::memory:").await.expect("store"));
+    let (s, doc) = api.get("/openapi.json").await;
+    assert_eq!(s, StatusCode::OK);
+    assert!(doc["openapi"].as_str().expect("version").starts_with("3."));
+    let paths = doc["paths"].as_object().expect("paths");
+    for (path, method) in [
+        ("/v1/buildings", "get"),
+        ("/v1/buildings/import", "post"),
+        ("/v1/buildings/{id}", "patch"),
+        ("/v1/buildings/{id}/pois", "post"),
+        ("/v1/buildings/{id}/pois/{poi_id}", "put"),
+        ("/v1/buildings/{id}/levels/{level}/map/updates", "post"),
+        ("/v1/buildings/{id}/levels/{level}/map/tiles", "get"),
+        ("/v1/buildings/{id}/levels/{level}/map.pgm", "get"),
+        ("/healthz", "get"),
+    ] {
+        assert!(
+            paths.get(path).and_then(|p| p.get(method)).is_some(),
+            "{method} {path} in {paths:?}"
+        );
+    }
+    let schemas = doc["components"]["schemas"].as_object().expect("schemas");
+    for name in [
+        "BuildingRecord",
+        "PoiRecord",
+        "PoiInput",
+        "ErrorBody",
+        "Building",
+    ] {
+        assert!(schemas.contains_key(name), "{name}");
+    }
+    assert_eq!(
+        doc["components"]["securitySchemes"]["bearer"]["scheme"],
+        "bearer"
+    );
+    // The POI input schema says what the server enforces.
+    let required = schemas["PoiInput"]["required"]
+        .as_array()
+        .expect("required");
+    for field in ["name", "kind", "level", "at"] {
+        assert!(required.contains(&json!(field)), "{field} required");
+    }
+}

@@ -7,6 +7,7 @@
 //! largest y, and `origin` is the level's (0, 0).
 
 use std::collections::HashMap;
+use wayfinder_api::catalog::ErrorBody;
 
 use axum::Json;
 use axum::Router;
@@ -52,6 +53,9 @@ fn parse_level(text: &str) -> Result<i32, ApiError> {
 /// `POST .../map/updates`: a device's (or the building's manager's)
 /// upload in the `api::map_tiles` update format; 200 with the new version
 /// and the tiles that changed.
+#[utoipa::path(post, path = "/v1/buildings/{id}/levels/{level}/map/updates", tag = "maps", security(("bearer" = [])), params(("id" = i64, Path, description = "Building id"), ("level" = i32, Path, description = "Level number")),
+    request_body(content = Vec<u8>, content_type = "application/vnd.wayfinder.map-update", description = "api::map_tiles map update"),
+    responses((status = 200, description = "Fused: {version, changed: [[tx, ty]]}"), (status = 400, description = "Bad input (the field is named)", body = ErrorBody), (status = 401, description = "No or an invalid token", body = ErrorBody), (status = 403, description = "The token may not do this", body = ErrorBody), (status = 404, description = "No such building (or not readable)", body = ErrorBody), (status = 422, description = "Breaks the format (every problem listed)", body = ErrorBody)))]
 async fn upload(
     State(state): State<AppState>,
     caller: Signed,
@@ -85,6 +89,9 @@ async fn upload(
 /// `GET .../map/tiles?since=VERSION`: the tiles changed after `since` (all
 /// without it) in the `api::map_tiles` tile-set format; the level's
 /// version also in `x-map-version`.
+#[utoipa::path(get, path = "/v1/buildings/{id}/levels/{level}/map/tiles", tag = "maps",
+    params(("id" = i64, Path, description = "Building id"), ("level" = i32, Path, description = "Level number"), ("since" = Option<i64>, Query, description = "Only tiles changed after this version")),
+    responses((status = 200, description = "api::map_tiles tile set; x-map-version header", content_type = "application/vnd.wayfinder.tiles", body = Vec<u8>), (status = 400, description = "Bad input (the field is named)", body = ErrorBody), (status = 404, description = "No such building (or not readable)", body = ErrorBody)))]
 async fn tiles(
     State(state): State<AppState>,
     caller: Caller,
@@ -151,6 +158,8 @@ pub fn export_pixels(grid: &LevelGrid) -> Vec<u8> {
 }
 
 /// `GET .../map.png`.
+#[utoipa::path(get, path = "/v1/buildings/{id}/levels/{level}/map.png", tag = "maps", params(("id" = i64, Path, description = "Building id"), ("level" = i32, Path, description = "Level number")),
+    responses((status = 200, description = "Occupied 0, free 254, unknown 205", content_type = "image/png", body = Vec<u8>), (status = 400, description = "Bad input (the field is named)", body = ErrorBody), (status = 404, description = "No such building (or not readable)", body = ErrorBody)))]
 async fn png(
     State(state): State<AppState>,
     caller: Caller,
@@ -170,6 +179,8 @@ async fn png(
 }
 
 /// `GET .../map.pgm` (binary P5).
+#[utoipa::path(get, path = "/v1/buildings/{id}/levels/{level}/map.pgm", tag = "maps", params(("id" = i64, Path, description = "Building id"), ("level" = i32, Path, description = "Level number")),
+    responses((status = 200, description = "ROS map_server image", content_type = "image/x-portable-graymap", body = Vec<u8>), (status = 400, description = "Bad input (the field is named)", body = ErrorBody), (status = 404, description = "No such building (or not readable)", body = ErrorBody)))]
 async fn pgm(
     State(state): State<AppState>,
     caller: Caller,
@@ -186,6 +197,8 @@ async fn pgm(
 }
 
 /// `GET .../map.yaml`: the ROS map_server description of `map.pgm`.
+#[utoipa::path(get, path = "/v1/buildings/{id}/levels/{level}/map.yaml", tag = "maps", params(("id" = i64, Path, description = "Building id"), ("level" = i32, Path, description = "Level number")),
+    responses((status = 200, description = "ROS map_server description of map.pgm", content_type = "application/yaml", body = String), (status = 400, description = "Bad input (the field is named)", body = ErrorBody), (status = 404, description = "No such building (or not readable)", body = ErrorBody)))]
 async fn yaml(
     State(state): State<AppState>,
     caller: Caller,

@@ -12,10 +12,12 @@ pub mod error;
 pub mod extract;
 pub mod maps;
 pub mod metrics;
+pub mod openapi;
 pub mod pois;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+use wayfinder_api::catalog::ErrorBody;
 
 use axum::Router;
 use axum::extract::{DefaultBodyLimit, State};
@@ -62,6 +64,7 @@ pub fn app(state: AppState) -> Router {
     Router::new()
         .route("/healthz", get(healthz))
         .route("/metrics", get(metrics::render))
+        .route("/openapi.json", get(openapi::document))
         .merge(buildings::router())
         .merge(pois::router())
         .merge(maps::router())
@@ -84,6 +87,8 @@ pub fn app(state: AppState) -> Router {
 }
 
 /// `GET /healthz`: 200 when the database answers, 503 when not.
+#[utoipa::path(get, path = "/healthz", tag = "operations",
+    responses((status = 200, description = "The database answers", body = String), (status = 503, description = "The database does not answer", body = ErrorBody)))]
 async fn healthz(State(state): State<AppState>) -> Response {
     match state.store.ping().await {
         Ok(()) => "ok".into_response(),

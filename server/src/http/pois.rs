@@ -2,6 +2,7 @@
 //! delete them.
 
 use std::collections::HashMap;
+use wayfinder_api::catalog::ErrorBody;
 
 use axum::extract::{Path, Query, State};
 use axum::http::StatusCode;
@@ -28,6 +29,10 @@ pub fn router() -> Router<AppState> {
 }
 
 /// `GET /v1/buildings/{id}/pois?q=&kind=&level=`.
+#[utoipa::path(get, path = "/v1/buildings/{id}/pois", tag = "pois",
+    params(("id" = i64, Path, description = "Building id"), ("q" = Option<String>, Query, description = "Part of a name or alias, any case"),
+           ("kind" = Option<PoiKind>, Query, description = "Kind"), ("level" = Option<i32>, Query, description = "Level")),
+    responses((status = 200, description = "Matching POIs by name", body = [PoiRecord]), (status = 400, description = "Bad input (the field is named)", body = ErrorBody), (status = 404, description = "No such building (or not readable)", body = ErrorBody)))]
 async fn list(
     State(state): State<AppState>,
     caller: Caller,
@@ -76,6 +81,8 @@ async fn list(
 }
 
 /// `GET /v1/buildings/{id}/pois/{poi_id}`.
+#[utoipa::path(get, path = "/v1/buildings/{id}/pois/{poi_id}", tag = "pois", params(("id" = i64, Path, description = "Building id"), ("poi_id" = i64, Path, description = "POI id")),
+    responses((status = 200, description = "The POI", body = PoiRecord), (status = 400, description = "Bad input (the field is named)", body = ErrorBody), (status = 404, description = "No such building (or not readable)", body = ErrorBody)))]
 async fn read(
     State(state): State<AppState>,
     caller: Caller,
@@ -87,6 +94,10 @@ async fn read(
 }
 
 /// `POST /v1/buildings/{id}/pois`: 201 with the stored POI.
+#[utoipa::path(post, path = "/v1/buildings/{id}/pois", tag = "pois", security(("bearer" = [])), params(("id" = i64, Path, description = "Building id")),
+    request_body = PoiInput,
+    responses((status = 201, description = "Stored", body = PoiRecord), (status = 400, description = "Bad input (the field is named)", body = ErrorBody), (status = 401, description = "No or an invalid token", body = ErrorBody), (status = 403, description = "The token may not do this", body = ErrorBody), (status = 404, description = "No such building (or not readable)", body = ErrorBody),
+              (status = 409, description = "The name is taken", body = ErrorBody), (status = 422, description = "Breaks the format (every problem listed)", body = ErrorBody)))]
 async fn create(
     State(state): State<AppState>,
     caller: Signed,
@@ -100,6 +111,10 @@ async fn create(
 }
 
 /// `PUT /v1/buildings/{id}/pois/{poi_id}`: replaces every field.
+#[utoipa::path(put, path = "/v1/buildings/{id}/pois/{poi_id}", tag = "pois", security(("bearer" = [])), params(("id" = i64, Path, description = "Building id"), ("poi_id" = i64, Path, description = "POI id")),
+    request_body = PoiInput,
+    responses((status = 200, description = "Replaced", body = PoiRecord), (status = 400, description = "Bad input (the field is named)", body = ErrorBody), (status = 401, description = "No or an invalid token", body = ErrorBody), (status = 403, description = "The token may not do this", body = ErrorBody), (status = 404, description = "No such building (or not readable)", body = ErrorBody),
+              (status = 409, description = "The name is taken", body = ErrorBody), (status = 422, description = "Breaks the format (every problem listed)", body = ErrorBody)))]
 async fn replace(
     State(state): State<AppState>,
     caller: Signed,
@@ -113,6 +128,8 @@ async fn replace(
 }
 
 /// `DELETE /v1/buildings/{id}/pois/{poi_id}`: 204.
+#[utoipa::path(delete, path = "/v1/buildings/{id}/pois/{poi_id}", tag = "pois", security(("bearer" = [])), params(("id" = i64, Path, description = "Building id"), ("poi_id" = i64, Path, description = "POI id")),
+    responses((status = 204, description = "Deleted"), (status = 400, description = "Bad input (the field is named)", body = ErrorBody), (status = 401, description = "No or an invalid token", body = ErrorBody), (status = 403, description = "The token may not do this", body = ErrorBody), (status = 404, description = "No such building (or not readable)", body = ErrorBody)))]
 async fn delete(
     State(state): State<AppState>,
     caller: Signed,
