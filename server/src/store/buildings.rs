@@ -225,20 +225,13 @@ impl Store {
         } else {
             (lon_min, lon_max)
         };
-        let rows = sqlx::query(AssertSqlSafe(format!(
-            "SELECT {BUILDING_COLUMNS} FROM buildings b \
-             WHERE b.lat BETWEEN {} AND {} AND b.lon BETWEEN {} AND {}",
-            self.placeholder(1),
-            self.placeholder(2),
-            self.placeholder(3),
-            self.placeholder(4)
-        )))
-        .bind(at.lat - dlat)
-        .bind(at.lat + dlat)
-        .bind(lon_min)
-        .bind(lon_max)
-        .fetch_all(&self.pool)
-        .await?;
+        let rows = sqlx::query(self.near_query())
+            .bind(at.lat - dlat)
+            .bind(at.lat + dlat)
+            .bind(lon_min)
+            .bind(lon_max)
+            .fetch_all(&self.pool)
+            .await?;
         let mut found: Vec<BuildingRecord> = self
             .records(rows, Some(at))
             .await?
@@ -375,6 +368,19 @@ impl Store {
             Some(r) => Some(r.try_get("id")?),
             None => None,
         })
+    }
+
+    /// The GPS search: buildings in a latitude and longitude band (`$1` to
+    /// `$4`: lat min, lat max, lon min, lon max).
+    fn near_query(&self) -> AssertSqlSafe<String> {
+        let filter = "b.lat BETWEEN $1 AND $2 AND b.lon BETWEEN $3 AND $4";
+        let filter = match self.dialect {
+            super::Dialect::Postgres => filter.to_string(),
+            super::Dialect::Sqlite => filter.replace('$', "?"),
+        };
+        AssertSqlSafe(format!(
+            "SELECT {BUILDING_COLUMNS} FROM buildings b WHERE {filter}"
+        ))
     }
 
     /// `$n` in this dialect, for statements assembled with `format!`.
@@ -587,6 +593,30 @@ mod tests {
             let d = found[1].distance_m.expect("distance");
             assert!((d - 2000.0).abs() < 1.0, "{d}");
         }
+    }
+
+    #[tokio::test(flavor = "multi_thread")]
+    async fn gps_search_reads_the_position_index_not_the_whole_table() {
+        let store = Store::open("sqlite::memory:").await.expect("store");
+        let plan: Vec<String> = sqlx::query(AssertSqlSafe(format!(
+            "EXPLAIN QUERY PLAN {}",
+            store.near_query().0
+        )))
+        .bind(34.0)
+        .bind(34.1)
+        .bind(-118.3)
+        .bind(-118.2)
+        .fetch_all(store.pool())
+        .await
+        .expect("plan")
+        .iter()
+        .map(|r| r.try_get::<String, _>("detail").expect("detail"))
+        .collect();
+        assert!(
+            plan.iter()
+                .any(|d| d.contains("USING") && d.contains("buildings_by_position")),
+            "{plan:?}"
+        );
     }
 
     #[tokio::test(flavor = "multi_thread")]
