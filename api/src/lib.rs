@@ -5,6 +5,7 @@
 //!   (`shared/spec/building-format.md`), parsed and validated in full.
 //! - [`catalog`]: stored buildings and POIs as the server's APIs carry them.
 //! - [`cue`]: the haptic cues and their vest wire values.
+//! - [`keys`]: the Zenoh key space, built in one place.
 //! - [`log_odds`]: the global traversability map's cell rule (log-odds,
 //!   clamped fusion, states), shared by wearable and server.
 //! - [`map_tiles`]: shared maps on the wire: tiles, uploads, downloads.
@@ -16,6 +17,7 @@
 pub mod building;
 pub mod catalog;
 pub mod cue;
+pub mod keys;
 pub mod log_odds;
 pub mod map_tiles;
 pub mod samples;

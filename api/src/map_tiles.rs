@@ -12,9 +12,11 @@
 //!
 //! ## Formats (all integers little-endian)
 //! A **map update** (`application/vnd.wayfinder.map-update`), what a
-//! wearable observed since its last upload, as log-odds increments:
+//! wearable observed since its last upload, as log-odds increments, with
+//! the wearable's upload counter (`sequence`, 1, 2, ...; 0 = none) so that
+//! a server fuses each upload once however many servers receive it:
 //! ```text
-//! magic "WFMU" | version u8 = 1 | reserved u8 = 0 | cell_mm u16 = 50 | tiles u32
+//! magic "WFMU" | version u8 = 1 | reserved u8 = 0 | cell_mm u16 = 50 | sequence u64 | tiles u32
 //! per tile:  tx u32 | ty u32 | cells u32 | cells x (index u16, delta i16)
 //! ```
 //! A **tile set** (`application/vnd.wayfinder.tiles`), fused tiles:
@@ -101,6 +103,8 @@ pub struct TileDelta {
 /// A wearable's upload.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct MapUpdate {
+    /// The wearable's upload counter (0: not counted, never deduplicated).
+    pub sequence: u64,
     /// The tiles, each at most once.
     pub tiles: Vec<TileDelta>,
 }
@@ -203,11 +207,12 @@ impl MapUpdate {
     /// Encodes the update.
     pub fn encode(&self) -> Vec<u8> {
         let cells: usize = self.tiles.iter().map(|t| t.cells.len()).sum();
-        let mut out = Vec::with_capacity(12 + self.tiles.len() * 12 + cells * 4);
+        let mut out = Vec::with_capacity(20 + self.tiles.len() * 12 + cells * 4);
         out.extend_from_slice(&UPDATE_MAGIC);
         out.push(FORMAT_VERSION);
         out.push(0);
         out.extend_from_slice(&CELL_MM.to_le_bytes());
+        out.extend_from_slice(&self.sequence.to_le_bytes());
         out.extend_from_slice(&(self.tiles.len() as u32).to_le_bytes());
         for t in &self.tiles {
             out.extend_from_slice(&t.tile.tx.to_le_bytes());
@@ -225,6 +230,7 @@ impl MapUpdate {
     pub fn decode(bytes: &[u8]) -> Result<MapUpdate, TileFormatError> {
         let mut r = Reader { bytes, at: 0 };
         r.header(UPDATE_MAGIC, "map update")?;
+        let sequence = r.u64("sequence")?;
         let count = r.u32("tile count")? as usize;
         // Each tile needs at least 12 bytes: do not trust a count beyond.
         if count > r.remaining() / 12 {
@@ -266,7 +272,7 @@ impl MapUpdate {
             tiles.push(TileDelta { tile, cells });
         }
         r.end()?;
-        Ok(MapUpdate { tiles })
+        Ok(MapUpdate { sequence, tiles })
     }
 }
 
@@ -432,6 +438,9 @@ impl Reader<'_> {
     fn u32(&mut self, what: &'static str) -> Result<u32, TileFormatError> {
         Ok(u32::from_le_bytes(self.take(what)?))
     }
+    fn u64(&mut self, what: &'static str) -> Result<u64, TileFormatError> {
+        Ok(u64::from_le_bytes(self.take(what)?))
+    }
     fn i64(&mut self, what: &'static str) -> Result<i64, TileFormatError> {
         Ok(i64::from_le_bytes(self.take(what)?))
     }
@@ -478,7 +487,9 @@ mod tests {
             proptest::collection::btree_map(any::<u16>(), any::<i16>(), 0..50),
             0..6,
         )
-        .prop_map(|tiles| MapUpdate {
+        .prop_flat_map(|tiles| (Just(tiles), any::<u64>()))
+        .prop_map(|(tiles, sequence)| MapUpdate {
+            sequence,
             tiles: tiles
                 .into_iter()
                 .map(|((tx, ty), cells)| TileDelta {
@@ -526,6 +537,7 @@ mod tests {
     #[test]
     fn bad_messages_say_what_is_wrong() {
         let good = MapUpdate {
+            sequence: 9,
             tiles: vec![TileDelta {
                 tile: TileId { tx: 3, ty: 4 },
                 cells: vec![(5, 85), (6, -41)],
@@ -545,8 +557,8 @@ mod tests {
         cm[6] = 100;
         assert_eq!(MapUpdate::decode(&cm), Err(TileFormatError::CellSize(100)));
         let mut repeated = good.clone();
-        // Second cell's index := first's.
-        repeated[28] = 5;
+        // Second cell's index := first's (header 20, tile head 12, cell 4).
+        repeated[36] = 5;
         let e = MapUpdate::decode(&repeated).expect_err("repeated index");
         assert!(e.to_string().contains("appears twice"), "{e}");
         assert!(

@@ -7,6 +7,13 @@
 //! ```toml
 //! db = "postgres://wayfinder@db.example/wayfinder"
 //! http = "0.0.0.0:8080"
+//!
+//! [zenoh]                  # the Zenoh face (default: a router on tcp/127.0.0.1:7447)
+//! mode = "router"
+//! listen = ["tcp/0.0.0.0:7447"]
+//! connect = ["tcp/site-router.example:7447"]
+//! # enabled = false        # like --no-zenoh
+//! # config = "zenoh.json5" # a Zenoh configuration file
 //! ```
 
 use std::net::SocketAddr;
@@ -30,6 +37,8 @@ pub struct Config {
     pub http: SocketAddr,
     /// The bootstrap admin token (`WAYFINDER_ADMIN_TOKEN`), if set.
     pub admin_token: Option<String>,
+    /// The Zenoh face, None when off (`--no-zenoh`).
+    pub zenoh: Option<crate::sync::SyncConfig>,
 }
 
 /// Settings as given (flags and environment), before the file and the
@@ -44,6 +53,16 @@ pub struct Given {
     pub config_file: Option<std::path::PathBuf>,
     /// `WAYFINDER_ADMIN_TOKEN`.
     pub admin_token: Option<String>,
+    /// `--no-zenoh`.
+    pub no_zenoh: bool,
+    /// `--zenoh-mode`.
+    pub zenoh_mode: Option<String>,
+    /// `--zenoh-listen` (repeatable).
+    pub zenoh_listen: Vec<String>,
+    /// `--zenoh-connect` (repeatable).
+    pub zenoh_connect: Vec<String>,
+    /// `--zenoh-config FILE` (JSON5).
+    pub zenoh_config: Option<std::path::PathBuf>,
 }
 
 /// The TOML file.
@@ -52,6 +71,18 @@ pub struct Given {
 struct FileConfig {
     db: Option<String>,
     http: Option<String>,
+    zenoh: Option<FileZenoh>,
+}
+
+/// The TOML file's `[zenoh]` table.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileZenoh {
+    enabled: Option<bool>,
+    mode: Option<String>,
+    listen: Option<Vec<String>>,
+    connect: Option<Vec<String>>,
+    config: Option<std::path::PathBuf>,
 }
 
 impl Given {
@@ -68,6 +99,25 @@ impl Given {
             })?,
             (None, None) => DEFAULT_HTTP.parse().expect("the default address parses"),
         };
+        let fz = file.zenoh.unwrap_or_default();
+        let zenoh = (!self.no_zenoh && fz.enabled != Some(false)).then(|| {
+            let defaults = crate::sync::SyncConfig::default();
+            crate::sync::SyncConfig {
+                mode: self.zenoh_mode.or(fz.mode).unwrap_or(defaults.mode),
+                listen: if self.zenoh_listen.is_empty() {
+                    fz.listen.unwrap_or(defaults.listen)
+                } else {
+                    self.zenoh_listen
+                },
+                connect: if self.zenoh_connect.is_empty() {
+                    fz.connect.unwrap_or_default()
+                } else {
+                    self.zenoh_connect
+                },
+                config_file: self.zenoh_config.or(fz.config),
+                fuse_updates: true,
+            }
+        });
         Ok(Config {
             db: self
                 .db
@@ -75,6 +125,7 @@ impl Given {
                 .unwrap_or_else(|| DEFAULT_DB.to_string()),
             http,
             admin_token: self.admin_token.filter(|t| !t.trim().is_empty()),
+            zenoh,
         })
     }
 }
@@ -117,6 +168,18 @@ mod tests {
         assert_eq!(flags.http.port(), 9000);
         let defaults = Given::default().resolve().expect("resolve");
         assert_eq!(defaults.db, DEFAULT_DB);
+        let z = defaults.zenoh.expect("Zenoh on by default");
+        assert_eq!(
+            (z.mode.as_str(), z.listen.as_slice()),
+            ("router", &["tcp/127.0.0.1:7447".to_string()][..])
+        );
+        let off = Given {
+            no_zenoh: true,
+            ..Default::default()
+        }
+        .resolve()
+        .expect("resolve");
+        assert!(off.zenoh.is_none());
         assert_eq!(defaults.http, DEFAULT_HTTP.parse().expect("addr"));
 
         std::fs::write(&file, "database = \"x\"\n").expect("write");

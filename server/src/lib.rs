@@ -5,6 +5,7 @@
 //!   truth.
 //! - [`http`]: the HTTP API (`/v1`), one router per resource.
 //! - [`import`]: OpenStreetMap indoor and HULOP MapService importers.
+//! - [`sync`]: the Zenoh face (queryables, the updates subscriber).
 //! - [`config`]: flags, environment and TOML file.
 //!
 //! [`run`] opens the store and serves until `shutdown` completes;
@@ -15,6 +16,7 @@ pub mod config;
 pub mod http;
 pub mod import;
 pub mod store;
+pub mod sync;
 
 use std::future::Future;
 
@@ -39,7 +41,18 @@ pub async fn run(
         .await
         .with_context(|| format!("cannot listen on {}", config.http))?;
     let state = AppState::new(store.clone(), config.admin_token.as_deref());
+    let zenoh = match &config.zenoh {
+        Some(z) => {
+            let sync = sync::Sync::start(store.clone(), z, state.changes.clone()).await?;
+            tracing::info!(locators = ?sync.locators().await, mode = %z.mode, "Zenoh session open");
+            Some(sync)
+        }
+        None => None,
+    };
     let served = serve(listener, state, shutdown).await;
+    if let Some(z) = zenoh {
+        z.close().await?;
+    }
     store.close().await;
     served
 }

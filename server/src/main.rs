@@ -30,10 +30,25 @@ struct Settings {
     /// HTTP listen address [default: 127.0.0.1:8080]
     #[arg(long, env = "WAYFINDER_HTTP", global = true)]
     http: Option<SocketAddr>,
-    /// TOML file with the same settings (db, http); flags and the
+    /// TOML file with the same settings (db, http, [zenoh]); flags and the
     /// environment win over it
     #[arg(long, env = "WAYFINDER_CONFIG", global = true)]
     config: Option<PathBuf>,
+    /// Serve HTTP only, no Zenoh session
+    #[arg(long, global = true)]
+    no_zenoh: bool,
+    /// Zenoh mode: router, peer or client [default: router]
+    #[arg(long, env = "WAYFINDER_ZENOH_MODE", global = true)]
+    zenoh_mode: Option<String>,
+    /// Zenoh endpoint to listen on (repeatable) [default: tcp/127.0.0.1:7447]
+    #[arg(long = "zenoh-listen", global = true)]
+    zenoh_listen: Vec<String>,
+    /// Zenoh router to connect to (repeatable)
+    #[arg(long = "zenoh-connect", global = true)]
+    zenoh_connect: Vec<String>,
+    /// A Zenoh configuration file (JSON5); the flags above override it
+    #[arg(long, global = true)]
+    zenoh_config: Option<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -88,6 +103,11 @@ async fn main() -> Result<()> {
         http: cli.serve.http,
         config_file: cli.serve.config,
         admin_token: std::env::var("WAYFINDER_ADMIN_TOKEN").ok(),
+        no_zenoh: cli.serve.no_zenoh,
+        zenoh_mode: cli.serve.zenoh_mode,
+        zenoh_listen: cli.serve.zenoh_listen,
+        zenoh_connect: cli.serve.zenoh_connect,
+        zenoh_config: cli.serve.zenoh_config,
     }
     .resolve()?;
     match cli.command {

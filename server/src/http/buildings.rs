@@ -20,6 +20,7 @@ use super::error::ApiError;
 use super::extract::{JsonBody, body_bytes, parse_id, parse_json, parse_number};
 use crate::import::ImportResult;
 use crate::store::buildings::MAX_RADIUS_M;
+use crate::sync::Change;
 
 /// Search radius when a GPS search names none, m.
 pub const DEFAULT_RADIUS_M: f64 = 1000.0;
@@ -170,6 +171,9 @@ async fn import(
         .store
         .import(&imported.building, &imported.provenance)
         .await?;
+    let _ = state.changes.send(Change::Pois {
+        building_id: stored.building.id,
+    });
     tracing::info!(
         id = stored.building.id,
         name = %stored.building.name,

@@ -28,6 +28,7 @@ use super::error::ApiError;
 use super::extract::body_bytes;
 use crate::store::maps::LevelGrid;
 use crate::store::tokens::Role;
+use crate::sync::Change;
 
 /// ROS map_server thresholds (`map.yaml`).
 pub const OCCUPIED_THRESH: f64 = 0.65;
@@ -77,11 +78,27 @@ async fn upload(
         .map_err(|e| ApiError::bad_request(format!("the map update is not valid: {e}")))?;
     let merged = state
         .store
-        .merge_map_update(b.id, level, &update, &FusionRule::default())
+        .merge_map_update(
+            b.id,
+            level,
+            Some(&format!("token-{}", p.token_id)),
+            &update,
+            &FusionRule::default(),
+        )
         .await?;
-    state.metrics.map_merges.inc();
+    if !merged.duplicate {
+        state.metrics.map_merges.inc();
+    }
+    if !merged.changed.is_empty() {
+        let _ = state.changes.send(Change::Tiles {
+            building_id: b.id,
+            level,
+            tiles: merged.changed.clone(),
+        });
+    }
     Ok(Json(json!({
         "version": merged.version,
+        "duplicate": merged.duplicate,
         "changed": merged.changed.iter().map(|t| [t.tx, t.ty]).collect::<Vec<_>>(),
     })))
 }

@@ -30,7 +30,10 @@ use tower_http::request_id::{
 };
 use tower_http::trace::{DefaultOnResponse, TraceLayer};
 
+use tokio::sync::broadcast;
+
 use crate::store::Store;
+use crate::sync::Change;
 use error::ApiError;
 
 /// The largest request body, bytes: a large building file with every wall
@@ -46,18 +49,26 @@ pub struct AppState {
     pub admin_token: Option<Arc<str>>,
     /// Counters and histograms for `/metrics`.
     pub metrics: Arc<metrics::Metrics>,
+    /// What changed, for the Zenoh face to publish (nobody listens when
+    /// Zenoh is off).
+    pub changes: broadcast::Sender<Change>,
 }
 
 impl AppState {
-    /// State over a store, with fresh metrics.
+    /// State over a store, with fresh metrics and change channel.
     pub fn new(store: Store, admin_token: Option<&str>) -> AppState {
         AppState {
             store,
             admin_token: admin_token.map(Arc::from),
             metrics: metrics::Metrics::new(),
+            changes: broadcast::channel(CHANGE_QUEUE).0,
         }
     }
 }
+
+/// Changes queued for Zenoh publication before the oldest are dropped
+/// (subscribers then catch up with `since=`).
+pub const CHANGE_QUEUE: usize = 1024;
 
 /// The router, with its layers.
 pub fn app(state: AppState) -> Router {

@@ -17,6 +17,7 @@ use super::buildings::readable;
 use super::error::ApiError;
 use super::extract::{JsonBody, parse_id};
 use crate::store::pois::PoiQuery;
+use crate::sync::Change;
 
 /// The routes.
 pub fn router() -> Router<AppState> {
@@ -107,6 +108,7 @@ async fn create(
     let b = readable(&state, &caller, &id).await?;
     caller.must_manage(&b.name)?;
     let poi = state.store.create_poi(b.id, &input).await?;
+    let _ = state.changes.send(Change::Pois { building_id: b.id });
     Ok((StatusCode::CREATED, Json(poi)))
 }
 
@@ -124,7 +126,9 @@ async fn replace(
     let b = readable(&state, &caller, &id).await?;
     caller.must_manage(&b.name)?;
     let poi_id = parse_id("poi_id", &poi_id)?;
-    Ok(Json(state.store.replace_poi(b.id, poi_id, &input).await?))
+    let poi = state.store.replace_poi(b.id, poi_id, &input).await?;
+    let _ = state.changes.send(Change::Pois { building_id: b.id });
+    Ok(Json(poi))
 }
 
 /// `DELETE /v1/buildings/{id}/pois/{poi_id}`: 204.
@@ -139,5 +143,6 @@ async fn delete(
     caller.must_manage(&b.name)?;
     let poi_id = parse_id("poi_id", &poi_id)?;
     state.store.delete_poi(b.id, poi_id).await?;
+    let _ = state.changes.send(Change::Pois { building_id: b.id });
     Ok(StatusCode::NO_CONTENT)
 }

@@ -24,6 +24,9 @@ pub struct Merged {
     pub version: i64,
     /// The tiles whose cells changed (they carry `version` now).
     pub changed: Vec<TileId>,
+    /// Whether this upload had been fused already (by this or another
+    /// server) and was skipped.
+    pub duplicate: bool,
 }
 
 /// A level's whole fused grid, row-major from cell (0, 0) (`y` up).
@@ -92,11 +95,14 @@ impl Store {
     }
 
     /// Fuses a wearable's upload into the level's tiles. Every cell must lie
-    /// inside the level; a rejected upload changes nothing.
+    /// inside the level; a rejected upload changes nothing. With a
+    /// `device_id` and a non-zero `update.sequence`, an upload already fused
+    /// (by any server on this database) is skipped.
     pub async fn merge_map_update(
         &self,
         building_id: i64,
         level: i32,
+        device_id: Option<&str>,
         update: &MapUpdate,
         rule: &FusionRule,
     ) -> Result<Merged, StoreError> {
@@ -116,6 +122,29 @@ impl Store {
             }
         }
         let mut tx = self.begin_write().await?;
+        if let Some(device) = device_id.filter(|_| update.sequence > 0) {
+            let first = sqlx::query(self.sql(
+                "INSERT INTO map_uploads (building_id, level, device_id, sequence, fused_ms) \
+                 VALUES ($1, $2, $3, $4, $5) ON CONFLICT DO NOTHING",
+            ))
+            .bind(building_id)
+            .bind(level as i64)
+            .bind(device.to_string())
+            .bind(update.sequence as i64)
+            .bind(now_ms())
+            .execute(&mut *tx)
+            .await?
+            .rows_affected()
+                == 1;
+            if !first {
+                tx.rollback().await?;
+                return Ok(Merged {
+                    version: self.map_version(building_id, level).await?,
+                    changed: Vec::new(),
+                    duplicate: true,
+                });
+            }
+        }
         sqlx::query(self.sql(
             "INSERT INTO map_levels (building_id, level, version) VALUES ($1, $2, 0) \
              ON CONFLICT (building_id, level) DO NOTHING",
@@ -172,7 +201,11 @@ impl Store {
             changed.push(delta.tile);
         }
         tx.commit().await?;
-        Ok(Merged { version, changed })
+        Ok(Merged {
+            version,
+            changed,
+            duplicate: false,
+        })
     }
 
     /// The level's map version (0: never mapped).
@@ -263,6 +296,7 @@ mod tests {
 
     fn update(tile: (u32, u32), cells: &[(u16, i16)]) -> MapUpdate {
         MapUpdate {
+            sequence: 0,
             tiles: vec![TileDelta {
                 tile: TileId {
                     tx: tile.0,
@@ -283,17 +317,17 @@ mod tests {
             let rule = FusionRule::default();
             assert_eq!(store.map_version(id, 0).await.expect("version"), 0);
             let m1 = store
-                .merge_map_update(id, 0, &update((0, 0), &[(0, 85), (1, -41)]), &rule)
+                .merge_map_update(id, 0, None, &update((0, 0), &[(0, 85), (1, -41)]), &rule)
                 .await
                 .expect("merge");
             assert_eq!(m1.version, 1);
             assert_eq!(m1.changed, [TileId { tx: 0, ty: 0 }]);
             let m2 = store
-                .merge_map_update(id, 0, &update((1, 0), &[(7, 30000)]), &rule)
+                .merge_map_update(id, 0, None, &update((1, 0), &[(7, 30000)]), &rule)
                 .await
                 .expect("merge");
             let m3 = store
-                .merge_map_update(id, 0, &update((0, 0), &[(0, 85)]), &rule)
+                .merge_map_update(id, 0, None, &update((0, 0), &[(0, 85)]), &rule)
                 .await
                 .expect("merge");
             assert_eq!(m3.version, 3);
@@ -310,7 +344,7 @@ mod tests {
             // The office is 40 m wide: cells from 800 on are outside.
             let outside = update((3, 0), &[(200, 85)]);
             let err = store
-                .merge_map_update(id, 0, &outside, &rule)
+                .merge_map_update(id, 0, None, &outside, &rule)
                 .await
                 .expect_err("outside");
             assert!(err.to_string().contains("outside level 0"), "{err}");
@@ -320,7 +354,7 @@ mod tests {
                 "nothing changed"
             );
             let missing = store
-                .merge_map_update(id, 9, &update((0, 0), &[(0, 1)]), &rule)
+                .merge_map_update(id, 9, None, &update((0, 0), &[(0, 1)]), &rule)
                 .await;
             assert!(
                 matches!(missing, Err(StoreError::NotFound(_))),
@@ -363,7 +397,7 @@ mod tests {
                         // a cell of its own.
                         let u = update((0, 0), &[(0, 2), (100 + w as u16, 1)]);
                         store
-                            .merge_map_update(id, 0, &u, &rule)
+                            .merge_map_update(id, 0, None, &u, &rule)
                             .await
                             .expect("merge");
                     }

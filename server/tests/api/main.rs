@@ -1,6 +1,8 @@
 //! The server's HTTP API, driven through the real router (`oneshot`) on
 //! SQLite and PostgreSQL, one test on a real socket, and the `token`
-//! command of the real binary.
+//! command of the real binary; its Zenoh face in [`sync`].
+
+mod sync;
 
 use axum::Router;
 use axum::body::Body;
@@ -547,6 +549,7 @@ async fn wearables_upload_maps_and_everyone_downloads_and_exports_them() {
         let base = format!("/v1/buildings/{id}/levels/0");
         // Cell (2, 1): an obstacle seen many times; cell (3, 1) free floor.
         let update = MapUpdate {
+            sequence: 1,
             tiles: vec![TileDelta {
                 tile: TileId { tx: 0, ty: 0 },
                 cells: vec![(256 + 2, 400), (256 + 3, -300)],
@@ -572,6 +575,21 @@ async fn wearables_upload_maps_and_everyone_downloads_and_exports_them() {
         assert_eq!(s, StatusCode::OK, "{db}: {merged}");
         assert_eq!(merged["version"], 1);
         assert_eq!(merged["changed"], json!([[0, 0]]));
+        // The same upload again (a retry): fused once.
+        let (s, again) = api
+            .call(
+                Method::POST,
+                &format!("{base}/map/updates"),
+                Some(&device),
+                Some(update.encode()),
+            )
+            .await;
+        assert_eq!(s, StatusCode::OK, "{db}: {again}");
+        assert_eq!(
+            (again["version"].clone(), again["duplicate"].clone()),
+            (json!(1), json!(true)),
+            "{db}"
+        );
         let (s, e) = api
             .call(
                 Method::POST,
