@@ -26,7 +26,8 @@ pub struct BuildingRecord {
     pub north_deg: f64,
     /// Whether anyone may read it without a token.
     pub public: bool,
-    /// The floors (walls included, clutter never).
+    /// The floors (clutter never; walls only when one building is read,
+    /// not in search answers).
     pub levels: Vec<LevelRecord>,
     /// How many POIs it has.
     pub poi_count: i64,
@@ -49,8 +50,10 @@ pub struct LevelRecord {
     pub size: [f64; 2],
     /// Ceiling height, m.
     pub ceiling: f64,
-    /// The floor plan's walls.
-    pub walls: Vec<Wall>,
+    /// The floor plan's walls (absent from search answers: read the
+    /// building for them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub walls: Option<Vec<Wall>>,
 }
 
 /// A stored point of interest.

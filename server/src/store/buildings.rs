@@ -182,7 +182,7 @@ impl Store {
         .bind(id)
         .fetch_all(&self.pool)
         .await?;
-        let mut found = self.records(rows, None).await?;
+        let mut found = self.records(rows, None, true).await?;
         found
             .pop()
             .ok_or_else(|| StoreError::NotFound(format!("no building has id {id}")))
@@ -198,7 +198,7 @@ impl Store {
         .bind(contains_pattern(q))
         .fetch_all(&self.pool)
         .await?;
-        self.records(rows, None).await
+        self.records(rows, None, false).await
     }
 
     /// Buildings whose origin lies within `radius_m` of `at`, nearest first,
@@ -233,7 +233,7 @@ impl Store {
             .fetch_all(&self.pool)
             .await?;
         let mut found: Vec<BuildingRecord> = self
-            .records(rows, Some(at))
+            .records(rows, Some(at), false)
             .await?
             .into_iter()
             .filter(|b| b.distance_m.is_some_and(|d| d <= radius_m))
@@ -341,7 +341,7 @@ impl Store {
                     name: l.name,
                     size: l.size,
                     ceiling: l.ceiling,
-                    walls: l.walls,
+                    walls: l.walls.unwrap_or_default(),
                     clutter: Vec::new(),
                 })
                 .collect(),
@@ -392,11 +392,13 @@ impl Store {
     }
 
     /// Building rows (of [`BUILDING_COLUMNS`]) to records, with their
-    /// levels read in one more query.
+    /// levels read in one more query (and their walls if `walls`: search
+    /// answers leave them out, they are most of a building's bytes).
     async fn records(
         &self,
         rows: Vec<sqlx::any::AnyRow>,
         from: Option<GeoPoint>,
+        walls: bool,
     ) -> Result<Vec<BuildingRecord>, StoreError> {
         let mut out = Vec::with_capacity(rows.len());
         for r in &rows {
@@ -422,8 +424,9 @@ impl Store {
         }
         let placeholders: Vec<String> = (1..=out.len()).map(|n| self.placeholder(n)).collect();
         let mut q = sqlx::query(AssertSqlSafe(format!(
-            "SELECT building_id, level, name, width_m, depth_m, ceiling_m, walls FROM levels \
+            "SELECT building_id, level, name, width_m, depth_m, ceiling_m{} FROM levels \
              WHERE building_id IN ({}) ORDER BY building_id, level",
+            if walls { ", walls" } else { "" },
             placeholders.join(", ")
         )));
         for b in &out {
@@ -431,9 +434,15 @@ impl Store {
         }
         let mut levels: HashMap<i64, Vec<LevelRecord>> = HashMap::new();
         for r in q.fetch_all(&self.pool).await? {
-            let walls: String = r.try_get("walls")?;
-            let walls: Vec<Wall> = serde_json::from_str(&walls)
-                .map_err(|e| StoreError::Corrupt(format!("walls of a level: {e}")))?;
+            let walls: Option<Vec<Wall>> = if walls {
+                let text: String = r.try_get("walls")?;
+                Some(
+                    serde_json::from_str(&text)
+                        .map_err(|e| StoreError::Corrupt(format!("walls of a level: {e}")))?,
+                )
+            } else {
+                None
+            };
             levels
                 .entry(r.try_get("building_id")?)
                 .or_default()
@@ -515,7 +524,10 @@ mod tests {
             assert_eq!(first.building.name, b.name);
             assert_eq!(first.building.poi_count, b.pois.len() as i64);
             assert_eq!(first.building.levels.len(), b.levels.len());
-            assert_eq!(first.building.levels[0].walls, b.levels[0].walls);
+            assert_eq!(
+                first.building.levels[0].walls.as_ref(),
+                Some(&b.levels[0].walls)
+            );
             // The same name in other case replaces, keeping the id.
             let mut again = b.clone();
             again.name = b.name.to_uppercase();

@@ -161,6 +161,16 @@ async fn a_manager_imports_and_everyone_finds_the_building_by_name_and_gps() {
         let (status, one) = api.get(&format!("/v1/buildings/{id}")).await;
         assert_eq!(status, StatusCode::OK);
         assert_eq!(one["levels"][0]["level"], 0);
+        assert!(
+            one["levels"][0]["walls"]
+                .as_array()
+                .is_some_and(|w| !w.is_empty()),
+            "{db}: the plan's walls"
+        );
+        assert!(
+            near[0]["levels"][0].get("walls").is_none(),
+            "{db}: search answers stay small"
+        );
         assert!(one.get("clutter").is_none() && one["levels"][0].get("clutter").is_none());
 
         // Re-import with one POI fewer: replaced, same id.
