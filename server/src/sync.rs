@@ -162,41 +162,19 @@ impl Sync {
             }));
         }
 
-        let q = session
-            .declare_queryable(keys::BUILDINGS)
-            .await
-            .map_err(|e| anyhow!("declare {}: {e}", keys::BUILDINGS))?;
-        let s = store.clone();
-        tasks.push(tokio::spawn(async move {
-            while let Ok(query) = q.recv_async().await {
-                let s = s.clone();
-                tokio::spawn(async move { answer_buildings(&s, &query).await });
-            }
-        }));
-
-        let q = session
-            .declare_queryable(keys::ALL_POIS)
-            .await
-            .map_err(|e| anyhow!("declare {}: {e}", keys::ALL_POIS))?;
-        let s = store.clone();
-        tasks.push(tokio::spawn(async move {
-            while let Ok(query) = q.recv_async().await {
-                let s = s.clone();
-                tokio::spawn(async move { answer_pois(&s, &query).await });
-            }
-        }));
-
-        let q = session
-            .declare_queryable(keys::ALL_TILES)
-            .await
-            .map_err(|e| anyhow!("declare {}: {e}", keys::ALL_TILES))?;
-        let s = store.clone();
-        tasks.push(tokio::spawn(async move {
-            while let Ok(query) = q.recv_async().await {
-                let s = s.clone();
-                tokio::spawn(async move { answer_tiles(&s, &query).await });
-            }
-        }));
+        for kind in [Answer::Buildings, Answer::Pois, Answer::Tiles] {
+            let q = session
+                .declare_queryable(kind.key())
+                .await
+                .map_err(|e| anyhow!("declare {}: {e}", kind.key()))?;
+            let s = store.clone();
+            tasks.push(tokio::spawn(async move {
+                while let Ok(query) = q.recv_async().await {
+                    let s = s.clone();
+                    tokio::spawn(async move { kind.answer(&s, &query).await });
+                }
+            }));
+        }
 
         let mut rx = changes.subscribe();
         let (s, publisher) = (store.clone(), session.clone());
@@ -243,6 +221,32 @@ impl Sync {
             .await
             .map_err(|e| anyhow!("closing the Zenoh session: {e}"))
             .context("Zenoh")
+    }
+}
+
+/// The server's queryables.
+#[derive(Debug, Clone, Copy)]
+enum Answer {
+    Buildings,
+    Pois,
+    Tiles,
+}
+
+impl Answer {
+    fn key(self) -> &'static str {
+        match self {
+            Answer::Buildings => keys::BUILDINGS,
+            Answer::Pois => keys::ALL_POIS,
+            Answer::Tiles => keys::ALL_TILES,
+        }
+    }
+
+    async fn answer(self, store: &Store, query: &Query) {
+        match self {
+            Answer::Buildings => answer_buildings(store, query).await,
+            Answer::Pois => answer_pois(store, query).await,
+            Answer::Tiles => answer_tiles(store, query).await,
+        }
     }
 }
 

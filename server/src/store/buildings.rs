@@ -153,23 +153,14 @@ impl Store {
         poi: &Poi,
         provenance: &Provenance,
     ) -> Result<i64, StoreError> {
-        let row = sqlx::query(self.sql(
-            "INSERT INTO pois (building_id, name, name_key, kind, level, x_m, y_m, aliases, search_text, source, licence) \
+        let insert = sqlx::query(self.sql(
+            "INSERT INTO pois (name, name_key, kind, level, x_m, y_m, aliases, search_text, source, licence, building_id) \
              VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11) RETURNING id",
-        ))
-        .bind(building_id)
-        .bind(poi.name.trim().to_string())
-        .bind(name_key(&poi.name))
-        .bind(poi.kind.as_str())
-        .bind(poi.level as i64)
-        .bind(poi.at[0])
-        .bind(poi.at[1])
-        .bind(serde_json::to_string(&poi.aliases).expect("aliases serialise"))
-        .bind(search_text(poi))
-        .bind(provenance.source.clone())
-        .bind(provenance.licence.clone())
-        .fetch_one(&mut **tx)
-        .await?;
+        ));
+        let row = bind_poi(insert, poi, provenance)
+            .bind(building_id)
+            .fetch_one(&mut **tx)
+            .await?;
         Ok(row.try_get("id")?)
     }
 
@@ -459,6 +450,24 @@ impl Store {
         }
         Ok(out)
     }
+}
+
+/// A statement over the POI columns.
+pub(crate) type AnyQuery<'q> = sqlx::query::Query<'q, sqlx::Any, sqlx::any::AnyArguments>;
+
+/// Binds a POI's columns as `$1`..`$10`: name, name_key, kind, level, x_m,
+/// y_m, aliases, search_text, source, licence.
+pub(crate) fn bind_poi<'q>(q: AnyQuery<'q>, poi: &Poi, provenance: &Provenance) -> AnyQuery<'q> {
+    q.bind(poi.name.trim().to_string())
+        .bind(name_key(&poi.name))
+        .bind(poi.kind.as_str())
+        .bind(poi.level as i64)
+        .bind(poi.at[0])
+        .bind(poi.at[1])
+        .bind(serde_json::to_string(&poi.aliases).expect("aliases serialise"))
+        .bind(search_text(poi))
+        .bind(provenance.source.clone())
+        .bind(provenance.licence.clone())
 }
 
 /// What a POI search matches: the lower-cased name and aliases, one per

@@ -8,7 +8,7 @@ use wayfinder_api::building::{Poi, PoiKind};
 use wayfinder_api::catalog::{PoiInput, PoiRecord};
 use wayfinder_api::{Building, BuildingError};
 
-use super::buildings::{Provenance, is_unique_violation, search_text};
+use super::buildings::{Provenance, bind_poi, is_unique_violation};
 use super::{Store, StoreError, contains_pattern, name_key, now_ms};
 
 /// Filters of a POI list; all optional, combined with AND.
@@ -124,25 +124,16 @@ impl Store {
         check_with(doc, Some(&old.name), &poi)?;
         let p = provenance_of(input);
         let mut tx = self.begin_write().await?;
-        let done = sqlx::query(self.sql(
+        let update = sqlx::query(self.sql(
             "UPDATE pois SET name = $1, name_key = $2, kind = $3, level = $4, x_m = $5, y_m = $6, \
              aliases = $7, search_text = $8, source = $9, licence = $10 \
              WHERE building_id = $11 AND id = $12",
-        ))
-        .bind(poi.name.trim().to_string())
-        .bind(name_key(&poi.name))
-        .bind(poi.kind.as_str())
-        .bind(poi.level as i64)
-        .bind(poi.at[0])
-        .bind(poi.at[1])
-        .bind(serde_json::to_string(&poi.aliases).expect("aliases serialise"))
-        .bind(search_text(&poi))
-        .bind(p.source)
-        .bind(p.licence)
-        .bind(building_id)
-        .bind(poi_id)
-        .execute(&mut *tx)
-        .await;
+        ));
+        let done = bind_poi(update, &poi, &p)
+            .bind(building_id)
+            .bind(poi_id)
+            .execute(&mut *tx)
+            .await;
         match done {
             Ok(r) if r.rows_affected() == 1 => {}
             Ok(_) => {
