@@ -14,6 +14,7 @@
 //! - [`sim`]: the building simulator that stands in for the camera, the IMU
 //!   and the blind user: scene geometry, RGB-D rendering with Kinect noise,
 //!   a 9-DOF IMU, the walker who follows cues, and recording to TUM layout.
+//! - [`sync`]: the Zenoh link to the building servers (fetch a building).
 //! - [`tum`]: the TUM RGB-D file formats (trajectories, image lists).
 //! - [`cli`]: the `wayfinder-edge` subcommands.
 //!
@@ -34,5 +35,6 @@ pub mod planning;
 pub mod replay;
 pub mod sim;
 pub mod stats;
+pub mod sync;
 pub mod tum;
 pub mod vision;

@@ -422,3 +422,35 @@ fn plan_prints_the_d_star_lite_path_of_an_ascii_grid() {
         "--to \"Cafeteria\": no such POI",
     );
 }
+
+#[test]
+fn fetch_says_what_is_wrong_with_its_arguments() {
+    let (ok, _, stderr) = run(&[
+        "fetch",
+        "--zenoh",
+        "tcp/127.0.0.1:9",
+        "--near",
+        "north",
+        "--out",
+        "/tmp/x",
+    ]);
+    assert!(!ok);
+    assert!(stderr.contains("LAT,LON"), "{stderr}");
+    let (ok, _, stderr) = run(&[
+        "fetch",
+        "--zenoh",
+        "tcp/127.0.0.1:9",
+        "--near",
+        "95,0",
+        "--out",
+        "/tmp/x",
+    ]);
+    assert!(!ok);
+    assert!(stderr.contains("-90..=90"), "{stderr}");
+    let (ok, _, stderr) = run(&["fetch", "--zenoh", "tcp/127.0.0.1:9", "--out", "/tmp/x"]);
+    assert!(!ok, "a building or a position is required");
+    assert!(
+        stderr.contains("--building") || stderr.contains("--near"),
+        "{stderr}"
+    );
+}

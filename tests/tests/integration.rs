@@ -546,3 +546,104 @@ fn closed_loop_walks_through_door_2_to_the_exit_on_cues_alone() {
     );
     assert_eq!(r.frames, r.trace.len());
 }
+
+/// A wearable fetches a building over Zenoh from a real server session on
+/// loopback: POIs and the shared map land in a folder; a second fetch by
+/// GPS finds the same building; a name that matches nothing says so.
+#[tokio::test(flavor = "multi_thread")]
+async fn fetch_downloads_a_building_and_its_map_over_zenoh() {
+    use wayfinder_api::map_tiles::{MapUpdate, TileDelta, TileId, TileSet};
+    use wayfinder_edge::sync::{BuildingChoice, connect, fetch};
+    use wayfinder_server::sync::{Sync, SyncConfig};
+
+    let store = wayfinder_server::Store::open("sqlite::memory:")
+        .await
+        .expect("store");
+    let office = wayfinder_api::samples::load("office")
+        .expect("sample")
+        .expect("valid");
+    let id = store
+        .import(&office, &[])
+        .await
+        .expect("import")
+        .building
+        .id;
+    let update = MapUpdate {
+        sequence: 1,
+        tiles: vec![TileDelta {
+            tile: TileId { tx: 1, ty: 0 },
+            cells: vec![(0, 350), (1, -200)],
+        }],
+    };
+    store
+        .merge_map_update(id, 0, Some("test"), &update, &Default::default())
+        .await
+        .expect("merge");
+    let server = Sync::start(
+        store.clone(),
+        &SyncConfig {
+            listen: vec!["tcp/127.0.0.1:0".into()],
+            ..SyncConfig::default()
+        },
+        tokio::sync::broadcast::channel(8).0,
+    )
+    .await
+    .expect("server");
+    let endpoints = server.locators().await;
+    let session = connect(&endpoints).await.expect("connect");
+    let dir = tempfile::tempdir().expect("tempdir");
+
+    let got = fetch(
+        &session,
+        &endpoints,
+        &BuildingChoice::Name("hall of".into()),
+        dir.path(),
+    )
+    .await
+    .expect("fetch");
+    assert_eq!(got.building_id, id);
+    assert_eq!(got.pois, office.pois.len());
+    assert_eq!(got.levels, vec![(0, 1, 1)]);
+    let pois: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("pois.json")).expect("pois.json"))
+            .expect("json");
+    assert!(
+        pois.as_array()
+            .expect("array")
+            .iter()
+            .any(|p| p["name"] == "Room 101C")
+    );
+    let tiles = TileSet::decode(&std::fs::read(dir.path().join("level_0.tiles")).expect("tiles"))
+        .expect("tile set");
+    assert_eq!(tiles.tiles[0].id, TileId { tx: 1, ty: 0 });
+    assert_eq!(&tiles.tiles[0].cells[..2], &[350, -200]);
+
+    let near = fetch(
+        &session,
+        &endpoints,
+        &BuildingChoice::Near {
+            lat: office.origin.lat,
+            lon: office.origin.lon,
+            radius_m: 500.0,
+        },
+        &dir.path().join("by-gps"),
+    )
+    .await
+    .expect("fetch by GPS");
+    assert_eq!(near.building_id, id);
+    let none = fetch(
+        &session,
+        &endpoints,
+        &BuildingChoice::Name("no such place".into()),
+        dir.path(),
+    )
+    .await;
+    assert!(
+        none.expect_err("nothing matches")
+            .to_string()
+            .contains("no building"),
+        "says why"
+    );
+    session.close().await.expect("close");
+    server.close().await.expect("close");
+}

@@ -31,6 +31,7 @@ use crate::sim::walker::WalkerParams;
 use crate::stats::{Quantiles, quantile_sorted};
 use crate::tum;
 
+pub mod fetch;
 pub mod navigation;
 
 /// The Wayfinder wearable: navigation pipeline, simulator and tools.
@@ -63,6 +64,8 @@ pub enum Command {
     Replay(navigation::ReplayArgs),
     /// Show what Wayfinder does, with no setup: writes pictures and a recording.
     Demo(DemoArgs),
+    /// Download a building's POIs and shared map over Zenoh to a folder.
+    Fetch(fetch::FetchArgs),
 }
 
 /// Which building, and which level of it.
@@ -280,6 +283,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Simulate(a) => navigation::simulate(a),
         Command::Replay(a) => navigation::replay(a),
         Command::Demo(a) => demo(a),
+        Command::Fetch(a) => fetch::run(a),
     }
 }
 
