@@ -16,12 +16,12 @@
 //! the wearable's upload counter (`sequence`, 1, 2, ...; 0 = none) so that
 //! a server fuses each upload once however many servers receive it:
 //! ```text
-//! magic "WFMU" | version u8 = 1 | reserved u8 = 0 | cell_mm u16 = 50 | sequence u64 | tiles u32
+//! magic "WFMU" | version u8 = 2 | reserved u8 = 0 | cell_mm u16 = 50 | sequence u64 | tiles u32
 //! per tile:  tx u32 | ty u32 | cells u32 | cells x (index u16, delta i16)
 //! ```
 //! A **tile set** (`application/vnd.wayfinder.tiles`), fused tiles:
 //! ```text
-//! magic "WFMT" | version u8 = 1 | reserved u8 = 0 | cell_mm u16 = 50 | level_version i64 | tiles u32
+//! magic "WFMT" | version u8 = 2 | reserved u8 = 0 | cell_mm u16 = 50 | level_version i64 | tiles u32
 //! per tile:  tx u32 | ty u32 | version i64 | encoding u8 | count u32 | payload
 //!   encoding 0 (dense):  count = 65536, count x value i16, in index order
 //!   encoding 1 (sparse): count x (index u16, value i16), indices increasing;
@@ -48,7 +48,9 @@ pub const CELL_M: f64 = 0.05;
 pub const CELL_MM: u16 = 50;
 
 /// Format version of both messages.
-pub const FORMAT_VERSION: u8 = 1;
+/// Version 2 added the upload counter (`sequence`) to map updates;
+/// version 1 (without it) is rejected as unsupported, never misread.
+pub const FORMAT_VERSION: u8 = 2;
 
 /// Magic of a map update.
 pub const UPDATE_MAGIC: [u8; 4] = *b"WFMU";
@@ -551,8 +553,12 @@ mod tests {
             Err(TileFormatError::Magic { .. })
         ));
         let mut v2 = good.clone();
-        v2[4] = 2;
-        assert_eq!(MapUpdate::decode(&v2), Err(TileFormatError::Version(2)));
+        v2[4] = 1;
+        assert_eq!(
+            MapUpdate::decode(&v2),
+            Err(TileFormatError::Version(1)),
+            "the layout without a counter"
+        );
         let mut cm = good.clone();
         cm[6] = 100;
         assert_eq!(MapUpdate::decode(&cm), Err(TileFormatError::CellSize(100)));

@@ -11,7 +11,7 @@
   outside the level), in the update format of api/src/map_tiles.rs
   (`MapUpdate::encode`), little-endian:
 
-      magic "WFMU" | version u8 = 1 | reserved u8 = 0 | cell_mm u16 = 50 | sequence u64 | tiles u32
+      magic "WFMU" | version u8 = 2 | reserved u8 = 0 | cell_mm u16 = 50 | sequence u64 | tiles u32
       per tile:  tx u32 | ty u32 | cells u32 | cells x (index u16, delta i16)
 
   (sequence 0: an upload not counted for deduplication, as the admin
@@ -132,7 +132,7 @@ def map_updates(width, height):
     out = []
     for tiles in updates:
         # magic | version u8 | reserved u8 | cell_mm u16 | sequence u64 | tiles u32
-        head = b"WFMU" + struct.pack("<BBHQI", 1, 0, 50, 0, len(tiles))
+        head = b"WFMU" + struct.pack("<BBHQI", 2, 0, 50, 0, len(tiles))
         out.append(head + b"".join(tiles))
     return out, total_cells, tiles_x * tiles_y
 
@@ -142,7 +142,7 @@ def decode_tile_set(data):
     if data[:4] != b"WFMT":
         die(f"tile set magic is {data[:4]!r}")
     version, _reserved, cell_mm, level_version, count = struct.unpack_from("<BBHqI", data, 4)
-    if version != 1 or cell_mm != 50:
+    if version != 2 or cell_mm != 50:
         die(f"tile set version {version}, cell {cell_mm} mm")
     at = 4 + 16
     tiles = {}
