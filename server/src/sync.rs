@@ -195,11 +195,6 @@ impl Sync {
         Ok(Sync { session, tasks })
     }
 
-    /// The session (for tests and for the server's own use).
-    pub fn session(&self) -> &Session {
-        &self.session
-    }
-
     /// The endpoints it listens on, as Zenoh locators (`tcp/127.0.0.1:7447`).
     pub async fn locators(&self) -> Vec<String> {
         self.session
@@ -329,8 +324,8 @@ async fn answer_buildings(store: &Store, query: &Query) {
 
 /// The public building `id`, or why not.
 async fn public_building(store: &Store, id: i64) -> Result<(), String> {
-    match store.building(id).await {
-        Ok(b) if b.public => Ok(()),
+    match store.building_access(id).await {
+        Ok((_, true)) => Ok(()),
         Ok(_) | Err(StoreError::NotFound(_)) => Err(format!("no building has id {id}")),
         Err(e) => Err(store_message(&e)),
     }

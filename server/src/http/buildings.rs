@@ -284,17 +284,26 @@ async fn search(
     ))
 }
 
+/// A building the caller may read: its id and name.
+pub(super) struct Readable {
+    /// The id.
+    pub id: i64,
+    /// The name (what manager tokens name).
+    pub name: String,
+}
+
 /// The building `id` if the caller may read it (a private building is a
-/// 404 to those who may not, so its existence does not leak).
+/// 404 to those who may not, so its existence does not leak). One indexed
+/// read: handlers that need more read it themselves.
 pub(super) async fn readable(
     state: &AppState,
     caller: &Caller,
     id: &str,
-) -> Result<BuildingRecord, ApiError> {
+) -> Result<Readable, ApiError> {
     let id = parse_id("id", id)?;
-    let b = state.store.building(id).await?;
-    if b.public || caller.may_read_private(&b.name) {
-        Ok(b)
+    let (name, public) = state.store.building_access(id).await?;
+    if public || caller.may_read_private(&name) {
+        Ok(Readable { id, name })
     } else {
         Err(ApiError::new(
             StatusCode::NOT_FOUND,
@@ -311,7 +320,8 @@ async fn read(
     caller: Caller,
     Path(id): Path<String>,
 ) -> Result<Json<BuildingRecord>, ApiError> {
-    Ok(Json(readable(&state, &caller, &id).await?))
+    let b = readable(&state, &caller, &id).await?;
+    Ok(Json(state.store.building(b.id).await?))
 }
 
 /// `PATCH /v1/buildings/{id}`: a manager of the building (and of its new

@@ -221,7 +221,10 @@ async fn yaml(
     caller: Caller,
     Path((id, level)): Path<(String, String)>,
 ) -> Result<Response, ApiError> {
-    let b = readable(&state, &caller, &id).await?;
+    let b = state
+        .store
+        .building(readable(&state, &caller, &id).await?.id)
+        .await?;
     let level = parse_level(&level)?;
     if !b.levels.iter().any(|l| l.level == level) {
         return Err(ApiError::new(

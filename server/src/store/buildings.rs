@@ -349,16 +349,15 @@ impl Store {
         })
     }
 
-    /// The id of the building with this name (case-insensitive, exact).
-    pub async fn building_id_by_name(&self, name: &str) -> Result<Option<i64>, StoreError> {
-        let row = sqlx::query(self.sql("SELECT id FROM buildings WHERE name_key = $1"))
-            .bind(name_key(name))
+    /// A building's name and whether it is public: what an access check
+    /// needs, in one indexed read (not the levels and walls).
+    pub async fn building_access(&self, id: i64) -> Result<(String, bool), StoreError> {
+        let row = sqlx::query(self.sql("SELECT name, public FROM buildings WHERE id = $1"))
+            .bind(id)
             .fetch_optional(&self.pool)
-            .await?;
-        Ok(match row {
-            Some(r) => Some(r.try_get("id")?),
-            None => None,
-        })
+            .await?
+            .ok_or_else(|| StoreError::NotFound(format!("no building has id {id}")))?;
+        Ok((row.try_get("name")?, row.try_get::<i64, _>("public")? != 0))
     }
 
     /// The GPS search: buildings in a latitude and longitude band (`$1` to
