@@ -4,8 +4,6 @@
 //! Positions: WGS84 degrees; distances in metres on a sphere of the mean
 //! Earth radius (haversine), which is within 0.5 % of the ellipsoid.
 
-use std::collections::HashMap;
-
 use sqlx::{AssertSqlSafe, Row};
 use wayfinder_api::building::{GeoPoint, Level, Poi, Wall};
 use wayfinder_api::catalog::{BuildingPatch, BuildingRecord, LevelRecord};
@@ -166,14 +164,14 @@ impl Store {
 
     /// One building.
     pub async fn building(&self, id: i64) -> Result<BuildingRecord, StoreError> {
-        let rows = sqlx::query(AssertSqlSafe(format!(
-            "SELECT {BUILDING_COLUMNS} FROM buildings b WHERE b.id = {}",
-            self.placeholder(1)
-        )))
+        let rows = sqlx::query(with_levels(
+            &format!("WHERE b.id = {}", self.placeholder(1)),
+            true,
+        ))
         .bind(id)
         .fetch_all(&self.pool)
         .await?;
-        let mut found = self.records(rows, None, true).await?;
+        let mut found = records(&rows, None, true)?;
         found
             .pop()
             .ok_or_else(|| StoreError::NotFound(format!("no building has id {id}")))
@@ -181,15 +179,19 @@ impl Store {
 
     /// Buildings whose name contains `q` (case-insensitive), by name.
     pub async fn search_by_name(&self, q: &str) -> Result<Vec<BuildingRecord>, StoreError> {
-        let rows = sqlx::query(AssertSqlSafe(format!(
-            "SELECT {BUILDING_COLUMNS} FROM buildings b WHERE b.name_key LIKE {} ESCAPE '\\' \
-             ORDER BY b.name_key LIMIT {MAX_RESULTS}",
-            self.placeholder(1)
-        )))
+        let rows = sqlx::query(with_levels(
+            &format!(
+                "WHERE b.name_key LIKE {} ESCAPE '\\' ORDER BY b.name_key LIMIT {MAX_RESULTS}",
+                self.placeholder(1)
+            ),
+            false,
+        ))
         .bind(contains_pattern(q))
         .fetch_all(&self.pool)
         .await?;
-        self.records(rows, None, false).await
+        let mut found = records(&rows, None, false)?;
+        found.sort_by_cached_key(|b| (name_key(&b.name), b.id));
+        Ok(found)
     }
 
     /// Buildings whose origin lies within `radius_m` of `at`, nearest first,
@@ -223,9 +225,7 @@ impl Store {
             .bind(lon_max)
             .fetch_all(&self.pool)
             .await?;
-        let mut found: Vec<BuildingRecord> = self
-            .records(rows, Some(at), false)
-            .await?
+        let mut found: Vec<BuildingRecord> = records(&rows, Some(at), false)?
             .into_iter()
             .filter(|b| b.distance_m.is_some_and(|d| d <= radius_m))
             .collect();
@@ -363,14 +363,12 @@ impl Store {
     /// The GPS search: buildings in a latitude and longitude band (`$1` to
     /// `$4`: lat min, lat max, lon min, lon max).
     fn near_query(&self) -> AssertSqlSafe<String> {
-        let filter = "b.lat BETWEEN $1 AND $2 AND b.lon BETWEEN $3 AND $4";
+        let filter = "WHERE b.lat BETWEEN $1 AND $2 AND b.lon BETWEEN $3 AND $4";
         let filter = match self.dialect {
             super::Dialect::Postgres => filter.to_string(),
             super::Dialect::Sqlite => filter.replace('$', "?"),
         };
-        AssertSqlSafe(format!(
-            "SELECT {BUILDING_COLUMNS} FROM buildings b WHERE {filter}"
-        ))
+        with_levels(&filter, false)
     }
 
     /// `$n` in this dialect, for statements assembled with `format!`.
@@ -380,24 +378,39 @@ impl Store {
             super::Dialect::Sqlite => format!("?{n}"),
         }
     }
+}
 
-    /// Building rows (of [`BUILDING_COLUMNS`]) to records, with their
-    /// levels read in one more query (and their walls if `walls`: search
-    /// answers leave them out, they are most of a building's bytes).
-    async fn records(
-        &self,
-        rows: Vec<sqlx::any::AnyRow>,
-        from: Option<GeoPoint>,
-        walls: bool,
-    ) -> Result<Vec<BuildingRecord>, StoreError> {
-        let mut out = Vec::with_capacity(rows.len());
-        for r in &rows {
+/// The statement reading the buildings that `filter` (a `WHERE` clause,
+/// perhaps with `ORDER BY` and `LIMIT`, over `buildings b`) selects, each
+/// with its levels in the same answer: one row per level, grouped by
+/// building (one round trip to the database; a lookup is mostly that
+/// latency). `walls` adds the levels' walls (search answers leave them out,
+/// they are most of a building's bytes).
+fn with_levels(filter: &str, walls: bool) -> AssertSqlSafe<String> {
+    AssertSqlSafe(format!(
+        "SELECT b.*, l.level AS level_no, l.name AS level_name, l.width_m, l.depth_m, \
+         l.ceiling_m{} FROM (SELECT {BUILDING_COLUMNS} FROM buildings b {filter}) b \
+         LEFT JOIN levels l ON l.building_id = b.id ORDER BY b.id, l.level",
+        if walls { ", l.walls" } else { "" },
+    ))
+}
+
+/// Rows of [`with_levels`] to records, with `distance_m` from `from`.
+fn records(
+    rows: &[sqlx::any::AnyRow],
+    from: Option<GeoPoint>,
+    walls: bool,
+) -> Result<Vec<BuildingRecord>, StoreError> {
+    let mut out: Vec<BuildingRecord> = Vec::new();
+    for r in rows {
+        let id: i64 = r.try_get("id")?;
+        if out.last().is_none_or(|b| b.id != id) {
             let origin = GeoPoint {
                 lat: r.try_get("lat")?,
                 lon: r.try_get("lon")?,
             };
             out.push(BuildingRecord {
-                id: r.try_get("id")?,
+                id,
                 name: r.try_get("name")?,
                 address: r.try_get("address")?,
                 origin,
@@ -409,46 +422,29 @@ impl Store {
                 distance_m: from.map(|f| distance_m(f, origin)),
             });
         }
-        if out.is_empty() {
-            return Ok(out);
-        }
-        let placeholders: Vec<String> = (1..=out.len()).map(|n| self.placeholder(n)).collect();
-        let mut q = sqlx::query(AssertSqlSafe(format!(
-            "SELECT building_id, level, name, width_m, depth_m, ceiling_m{} FROM levels \
-             WHERE building_id IN ({}) ORDER BY building_id, level",
-            if walls { ", walls" } else { "" },
-            placeholders.join(", ")
-        )));
-        for b in &out {
-            q = q.bind(b.id);
-        }
-        let mut levels: HashMap<i64, Vec<LevelRecord>> = HashMap::new();
-        for r in q.fetch_all(&self.pool).await? {
-            let walls: Option<Vec<Wall>> = if walls {
-                let text: String = r.try_get("walls")?;
-                Some(
-                    serde_json::from_str(&text)
-                        .map_err(|e| StoreError::Corrupt(format!("walls of a level: {e}")))?,
-                )
-            } else {
-                None
-            };
-            levels
-                .entry(r.try_get("building_id")?)
-                .or_default()
-                .push(LevelRecord {
-                    level: r.try_get::<i64, _>("level")? as i32,
-                    name: r.try_get("name")?,
-                    size: [r.try_get("width_m")?, r.try_get("depth_m")?],
-                    ceiling: r.try_get("ceiling_m")?,
-                    walls,
-                });
-        }
-        for b in &mut out {
-            b.levels = levels.remove(&b.id).unwrap_or_default();
-        }
-        Ok(out)
+        // A building without levels has one row of NULL level columns.
+        let Some(level) = r.try_get::<Option<i64>, _>("level_no")? else {
+            continue;
+        };
+        let walls: Option<Vec<Wall>> = if walls {
+            let text: String = r.try_get("walls")?;
+            Some(
+                serde_json::from_str(&text)
+                    .map_err(|e| StoreError::Corrupt(format!("walls of a level: {e}")))?,
+            )
+        } else {
+            None
+        };
+        let building = out.last_mut().expect("pushed above");
+        building.levels.push(LevelRecord {
+            level: level as i32,
+            name: r.try_get("level_name")?,
+            size: [r.try_get("width_m")?, r.try_get("depth_m")?],
+            ceiling: r.try_get("ceiling_m")?,
+            walls,
+        });
     }
+    Ok(out)
 }
 
 /// A statement over the POI columns.
