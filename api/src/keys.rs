@@ -6,12 +6,17 @@
 //! wayfinder/buildings/{id}/pois                               queryable + publication on change (JSON)
 //! wayfinder/buildings/{id}/levels/{level}/tiles/{tx}_{ty}     queryable (since=) + publication of fused tiles
 //! wayfinder/buildings/{id}/levels/{level}/updates/{device}    wearables put map deltas
+//! wayfinder/buildings/{id}/levels/{level}/acks/{device}       the server's answer to each delta (JSON MapAck)
 //! wayfinder/buildings/{id}/presence/{device}                  liveliness token of a wearable in the building
 //! ```
 //!
 //! Payloads: searches and POIs as JSON ([`crate::catalog`]); tiles and
 //! updates in the binary formats of [`crate::map_tiles`] (a tile is sent as
-//! a tile set holding one tile, so it carries the level's version too).
+//! a tile set holding one tile, so it carries the level's version too);
+//! acknowledgements as JSON [`crate::map_tiles::MapAck`]. A wearable keeps
+//! an update until its acknowledgement arrives and puts it again after a
+//! silence (the server fuses each `(device, sequence)` once), so a delta
+//! put while the router was gone is not lost.
 
 /// The root of every key.
 pub const ROOT: &str = "wayfinder";
@@ -46,6 +51,11 @@ pub fn level_tiles(building_id: i64, level: i32) -> String {
 /// A wearable's updates to a level.
 pub fn updates(building_id: i64, level: i32, device_id: &str) -> String {
     format!("{BUILDINGS}/{building_id}/levels/{level}/updates/{device_id}")
+}
+
+/// The server's acknowledgements of a wearable's updates to a level.
+pub fn acks(building_id: i64, level: i32, device_id: &str) -> String {
+    format!("{BUILDINGS}/{building_id}/levels/{level}/acks/{device_id}")
 }
 
 /// A wearable's presence token in a building.
@@ -166,6 +176,7 @@ mod tests {
             })
         );
         assert_eq!(parse_tile(&level_tiles(3, 2)).map(|t| t.tile), Some(None));
+        assert_eq!(acks(12, 0, "v"), "wayfinder/buildings/12/levels/0/acks/v");
         assert!(!valid_device_id("") && !valid_device_id("a/b") && valid_device_id("Wearable_01"));
     }
 }

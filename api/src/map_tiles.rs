@@ -58,6 +58,10 @@ pub const UPDATE_MAGIC: [u8; 4] = *b"WFMU";
 /// Magic of a tile set.
 pub const TILES_MAGIC: [u8; 4] = *b"WFMT";
 
+/// The largest encoded map update a server takes (HTTP body or Zenoh
+/// payload), bytes: 4 MiB, a quarter of a dense 100 m x 100 m level.
+pub const MAX_UPDATE_BYTES: usize = 4 << 20;
+
 /// Media type of a map update.
 pub const UPDATE_MEDIA_TYPE: &str = "application/vnd.wayfinder.map-update";
 
@@ -109,6 +113,24 @@ pub struct MapUpdate {
     pub sequence: u64,
     /// The tiles, each at most once.
     pub tiles: Vec<TileDelta>,
+}
+
+/// The server's answer to one update put over Zenoh (JSON, on
+/// [`crate::keys::acks`]): fused, a duplicate of one already fused, or
+/// rejected with the reason.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MapAck {
+    /// The update's sequence; None when the update did not decode.
+    pub sequence: Option<u64>,
+    /// The level's map version after fusing (None if rejected).
+    pub version: Option<i64>,
+    /// Tiles whose cells changed.
+    pub changed_tiles: usize,
+    /// Already fused before (a repeat after a lost acknowledgement).
+    pub duplicate: bool,
+    /// Why it was rejected; None if fused.
+    pub error: Option<String>,
 }
 
 /// A fused tile.

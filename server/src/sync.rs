@@ -27,7 +27,7 @@ use wayfinder_api::FusionRule;
 use wayfinder_api::building::GeoPoint;
 use wayfinder_api::catalog::ErrorBody;
 use wayfinder_api::keys;
-use wayfinder_api::map_tiles::{MapUpdate, TileId, TileSet};
+use wayfinder_api::map_tiles::{MAX_UPDATE_BYTES, MapAck, MapUpdate, TileId, TileSet};
 use zenoh::Session;
 use zenoh::bytes::Encoding;
 use zenoh::query::Query;
@@ -78,6 +78,8 @@ pub enum Change {
         level: i32,
         /// The tiles.
         tiles: Vec<TileId>,
+        /// The level's map version the merge produced (the tiles carry it).
+        version: i64,
     },
 }
 
@@ -150,14 +152,15 @@ impl Sync {
                 .declare_subscriber(keys::ALL_UPDATES)
                 .await
                 .map_err(|e| anyhow!("declare {}: {e}", keys::ALL_UPDATES))?;
-            let (s, tx) = (store.clone(), changes.clone());
+            let (s, tx, acker) = (store.clone(), changes.clone(), session.clone());
             tasks.push(tokio::spawn(async move {
                 // One at a time, in arrival order: each merge is a
                 // transaction anyway, and order keeps versions monotonic
                 // per wearable.
                 while let Ok(sample) = sub.recv_async().await {
                     let key = sample.key_expr().as_str().to_string();
-                    fuse_update(&s, &tx, &key, &sample.payload().to_bytes()).await;
+                    let payload = sample.payload().to_bytes();
+                    fuse_update(&s, &acker, &tx, &key, &payload).await;
                 }
             }));
         }
@@ -400,10 +403,13 @@ async fn answer_tiles(store: &Store, query: &Query) {
     }
 }
 
-/// Fuses one wearable's update as an HTTP upload would, then announces the
-/// changed tiles.
+/// Fuses one wearable's update as an HTTP upload would, announces the
+/// changed tiles, and acknowledges it on the device's `acks` key (fused,
+/// duplicate, or rejected with the reason: a malformed, oversized or
+/// invalid update is logged and changes nothing).
 async fn fuse_update(
     store: &Store,
+    session: &Session,
     changes: &broadcast::Sender<Change>,
     key: &str,
     payload: &[u8],
@@ -412,39 +418,94 @@ async fn fuse_update(
         tracing::warn!(%key, "ignored a put on a key that is no updates key");
         return;
     };
-    let update = match MapUpdate::decode(payload) {
-        Ok(u) => u,
-        Err(e) => {
-            tracing::warn!(%key, error = %e, "ignored a map update that does not decode");
-            return;
+    let ack = |sequence: Option<u64>, error: String| MapAck {
+        sequence,
+        version: None,
+        changed_tiles: 0,
+        duplicate: false,
+        error: Some(error),
+    };
+    let answer = if payload.len() > MAX_UPDATE_BYTES {
+        let reason = format!(
+            "the update is {} bytes; the limit is {MAX_UPDATE_BYTES}",
+            payload.len()
+        );
+        tracing::warn!(%key, %reason, "map update rejected (Zenoh)");
+        ack(None, reason)
+    } else {
+        match MapUpdate::decode(payload) {
+            Err(e) => {
+                tracing::warn!(%key, error = %e, "map update rejected (Zenoh): it does not decode");
+                ack(None, format!("the update does not decode: {e}"))
+            }
+            Ok(update) => match public_building(store, k.building_id).await {
+                Err(m) => {
+                    tracing::warn!(%key, reason = %m, "map update rejected (Zenoh)");
+                    ack(Some(update.sequence), m)
+                }
+                Ok(()) => merge(store, changes, &k, &update).await,
+            },
         }
     };
-    if let Err(m) = public_building(store, k.building_id).await {
-        tracing::warn!(%key, reason = %m, "ignored a map update");
-        return;
+    let body = serde_json::to_vec(&answer).expect("an acknowledgement serialises");
+    if let Err(e) = session
+        .put(keys::acks(k.building_id, k.level, &k.device_id), body)
+        .encoding(Encoding::APPLICATION_JSON)
+        .await
+    {
+        tracing::warn!(error = %e, "Zenoh acknowledgement failed");
     }
+}
+
+/// Merges a decoded update from Zenoh; its acknowledgement.
+async fn merge(
+    store: &Store,
+    changes: &broadcast::Sender<Change>,
+    k: &keys::UpdateKey,
+    update: &MapUpdate,
+) -> MapAck {
     match store
         .merge_map_update(
             k.building_id,
             k.level,
             Some(&k.device_id),
-            &update,
+            update,
             &FusionRule::default(),
         )
         .await
     {
         Ok(merged) => {
             tracing::info!(building = k.building_id, level = k.level, device = %k.device_id,
-                version = merged.version, tiles = merged.changed.len(), "map update fused (Zenoh)");
+                sequence = update.sequence, version = merged.version, tiles = merged.changed.len(),
+                duplicate = merged.duplicate, "map update fused (Zenoh)");
             if !merged.changed.is_empty() {
                 let _ = changes.send(Change::Tiles {
                     building_id: k.building_id,
                     level: k.level,
-                    tiles: merged.changed,
+                    tiles: merged.changed.clone(),
+                    version: merged.version,
                 });
             }
+            MapAck {
+                sequence: Some(update.sequence),
+                version: Some(merged.version),
+                changed_tiles: merged.changed.len(),
+                duplicate: merged.duplicate,
+                error: None,
+            }
         }
-        Err(e) => tracing::warn!(%key, error = %store_message(&e), "map update rejected"),
+        Err(e) => {
+            let reason = store_message(&e);
+            tracing::warn!(building = k.building_id, level = k.level, device = %k.device_id,
+                error = %reason, "map update rejected (Zenoh)");
+            MapAck {
+                sequence: Some(update.sequence),
+                version: None,
+                changed_tiles: 0,
+                duplicate: false,
+                error: Some(reason),
+            }
+        }
     }
 }
 
@@ -468,10 +529,12 @@ async fn publish(store: &Store, session: &Session, change: Change) {
             building_id,
             level,
             tiles,
+            version,
         } => {
-            // Read what is stored now: a later merge may have changed the
-            // tile again, and the newest is what subscribers want.
-            let Ok(set) = store.tiles_since(building_id, level, 0).await else {
+            // Read what is stored now (the tiles of this merge and any
+            // later one: the newest is what subscribers want), not the
+            // whole level.
+            let Ok(set) = store.tiles_since(building_id, level, version - 1).await else {
                 return;
             };
             for tile in set.tiles.into_iter().filter(|t| tiles.contains(&t.id)) {

@@ -94,6 +94,7 @@ async fn upload(
             building_id: b.id,
             level,
             tiles: merged.changed.clone(),
+            version: merged.version,
         });
     }
     Ok(Json(json!({
