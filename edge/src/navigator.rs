@@ -15,6 +15,7 @@ use std::time::Instant;
 
 use nalgebra::{Isometry3, Rotation3, Vector2, Vector3};
 use serde::Serialize;
+use wayfinder_api::map_tiles::{MapUpdate, Tile};
 use wayfinder_api::{Cue, FusionRule};
 
 use crate::camera::Intrinsics;
@@ -213,6 +214,37 @@ impl Navigator {
     /// The global map.
     pub fn global_map(&self) -> &GlobalMap {
         &self.gtm
+    }
+
+    /// Merges a tile of the building's shared map into the global map as a
+    /// prior (cells this wearable has observed keep their own value; see
+    /// [`GlobalMap::apply_shared`]) and brings the distance map, the
+    /// weights and the plan up to date with it. Between frames; returns the
+    /// cells that changed value.
+    pub fn merge_shared(&mut self, tile: &Tile) -> usize {
+        self.gtm.clear_changes();
+        let written = self.gtm.apply_shared(tile);
+        if self.gtm.changed().is_empty() {
+            return written;
+        }
+        self.chamfer.update(&self.gtm);
+        self.weights.update(&self.gtm, &self.chamfer);
+        if self.planned {
+            for &c in self.weights.changed() {
+                self.planner.cell_changed(&self.weights, c);
+            }
+        }
+        written
+    }
+
+    /// This wearable's own map evidence since the last call, as an update
+    /// numbered `sequence` for the building server (None if there is none,
+    /// or if the map's cells are not the shared map's 5 cm).
+    pub fn take_map_update(&mut self, sequence: u64) -> Option<MapUpdate> {
+        if !self.gtm.shares_cells() {
+            return None;
+        }
+        self.gtm.take_update(sequence)
     }
 
     /// The chamfer map.

@@ -454,3 +454,37 @@ fn fetch_says_what_is_wrong_with_its_arguments() {
         "{stderr}"
     );
 }
+
+#[test]
+fn simulate_with_a_shared_map_says_what_is_wrong_with_its_arguments() {
+    let base = [
+        "simulate",
+        "--building",
+        "office",
+        "--from",
+        "Main entrance",
+        "--to",
+        "Elevator",
+        "--quiet",
+    ];
+    let (ok, _, stderr) = run(&[&base[..], &["--zenoh", "tcp/127.0.0.1:9"]].concat());
+    assert!(!ok, "--zenoh needs --building-id");
+    assert!(stderr.contains("--building-id"), "{stderr}");
+    let (ok, _, stderr) = run(&[&base[..], &["--building-id", "3"]].concat());
+    assert!(!ok, "--building-id needs --zenoh");
+    assert!(stderr.contains("--zenoh"), "{stderr}");
+    let (ok, _, stderr) = run(&[
+        &base[..],
+        &[
+            "--zenoh",
+            "tcp/127.0.0.1:9",
+            "--building-id",
+            "3",
+            "--device-id",
+            "vest/7",
+        ],
+    ]
+    .concat());
+    assert!(!ok);
+    assert!(stderr.contains("device id \"vest/7\""), "{stderr}");
+}

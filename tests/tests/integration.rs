@@ -517,6 +517,7 @@ fn closed_loop_walks_through_door_2_to_the_exit_on_cues_alone() {
             keep_trace: true,
             ..SimulateOptions::default()
         },
+        None,
         &mut |_, _| {},
     )
     .expect("runs");
@@ -553,7 +554,7 @@ fn closed_loop_walks_through_door_2_to_the_exit_on_cues_alone() {
 #[tokio::test(flavor = "multi_thread")]
 async fn fetch_downloads_a_building_and_its_map_over_zenoh() {
     use wayfinder_api::map_tiles::{MapUpdate, TileDelta, TileId, TileSet};
-    use wayfinder_edge::sync::{BuildingChoice, connect, fetch};
+    use wayfinder_edge::sync::{BuildingChoice, FetchedLevel, connect, fetch};
     use wayfinder_server::sync::{Sync, SyncConfig};
 
     let store = wayfinder_server::Store::open("sqlite::memory:")
@@ -603,7 +604,15 @@ async fn fetch_downloads_a_building_and_its_map_over_zenoh() {
     .expect("fetch");
     assert_eq!(got.building_id, id);
     assert_eq!(got.pois, office.pois.len());
-    assert_eq!(got.levels, vec![(0, 1, 1)]);
+    assert_eq!(
+        got.levels,
+        vec![FetchedLevel {
+            level: 0,
+            version: 1,
+            tiles: 1,
+            downloaded: 1
+        }]
+    );
     let pois: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("pois.json")).expect("pois.json"))
             .expect("json");

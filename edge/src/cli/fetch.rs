@@ -23,7 +23,7 @@ pub struct FetchArgs {
     /// Search radius for --near, m
     #[arg(long, default_value_t = 1000.0)]
     pub radius_m: f64,
-    /// Folder to write (building.json, pois.json, level_N.tiles, fetch.json)
+    /// Folder to write (building.json, pois.json, level_N.tiles, fetch.json); a folder holding the building already gets only newer tiles
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -75,9 +75,10 @@ pub fn run(a: FetchArgs) -> Result<()> {
         let _ = session.close().await;
         fetched
     })?;
-    let tiles: usize = fetched.levels.iter().map(|l| l.2).sum();
+    let tiles: usize = fetched.levels.iter().map(|l| l.tiles).sum();
+    let downloaded: usize = fetched.levels.iter().map(|l| l.downloaded).sum();
     println!(
-        "{} (id {}): {} POIs, {} levels, {tiles} map tiles in {:.0} ms -> {}",
+        "{} (id {}): {} POIs, {} levels, {tiles} map tiles ({downloaded} downloaded, the rest up to date) in {:.0} ms -> {}",
         fetched.name,
         fetched.building_id,
         fetched.pois,

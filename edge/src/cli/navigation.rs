@@ -12,6 +12,7 @@ use wayfinder_api::building::{Building, Poi};
 use super::{initialise_sequence, level_scene, load_building, sequence_intrinsics};
 use crate::planning::ascii_grid::AsciiGrid;
 use crate::sim::closed_loop::{self, Guide, PoseSource, SimulateOptions};
+use crate::sync::link::{LinkConfig, SharedMapLink};
 
 /// `plan` arguments.
 #[derive(Debug, Args)]
@@ -69,6 +70,21 @@ pub struct SimulateArgs {
     /// Print the report's summary line only (no progress bar).
     #[arg(long)]
     quiet: bool,
+    /// Share the map over Zenoh with the building servers: a router endpoint, e.g. tcp/10.0.0.2:7447 (repeatable: failover). Needs --building-id.
+    #[arg(long = "zenoh", requires = "building_id")]
+    zenoh: Vec<String>,
+    /// The building's id on the servers (see `fetch`, or GET /v1/buildings?q=NAME).
+    #[arg(long, requires = "zenoh")]
+    building_id: Option<i64>,
+    /// This wearable's id in the shared map's keys (letters, digits, '-', '_').
+    #[arg(long, default_value = "sim-wearable")]
+    device_id: String,
+    /// Cache of shared maps (a folder per building): the walk starts from it, asks only for newer tiles, and works offline.
+    #[arg(long, default_value = "wayfinder-cache")]
+    cache: PathBuf,
+    /// Walk time between map uploads, s.
+    #[arg(long, default_value_t = 1.0)]
+    upload_period_s: f64,
 }
 
 /// `replay` arguments.
@@ -262,13 +278,23 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         b.set_message(format!("{} -> {}", from.name, to.name));
         b
     });
-    let sim = closed_loop::simulate(
+    let mut link = match a.building_id {
+        Some(id) => {
+            let mut cfg = LinkConfig::new(a.zenoh.clone(), id, from.level, &a.device_id);
+            cfg.cache_root = Some(a.cache.clone());
+            cfg.upload_period_s = a.upload_period_s;
+            Some(SharedMapLink::open(cfg)?)
+        }
+        None => None,
+    };
+    let mut sim = closed_loop::simulate(
         &building.name,
         building.north_deg,
         &level,
         (&from.name, Vector2::from(from.at)),
         (&to.name, Vector2::from(to.at)),
         &opts,
+        link.as_mut().map(|l| l as &mut dyn closed_loop::MapShare),
         &mut |walked, shortest| {
             if let Some(b) = &bar {
                 b.set_position((100.0 * walked / shortest).min(100.0) as u64);
@@ -278,6 +304,33 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
+    let sync = match (link, sim.navigator.as_mut()) {
+        (Some(link), Some(nav)) => {
+            let report = link.finish(nav, std::time::Duration::from_secs(10));
+            sim.report.uploaded_tiles = Some(report.uploaded_tiles);
+            println!(
+                "shared map: {} cells known before the first frame ({} tiles cached, {} downloaded{}), {} tiles received live, \
+                 {} updates put with {} tiles acknowledged ({} repeats, {} rejected, {} unacknowledged), map version {}",
+                report.prior_known_cells,
+                report.cached_tiles,
+                report.downloaded_tiles,
+                if report.online_at_start {
+                    ""
+                } else {
+                    "; offline at the start"
+                },
+                report.received_tiles,
+                report.updates,
+                report.uploaded_tiles,
+                report.resends,
+                report.rejected,
+                report.unacknowledged_at_end,
+                report.map_version,
+            );
+            Some(report)
+        }
+        _ => None,
+    };
     let r = &sim.report;
     let outcome = if r.arrived {
         "arrived".to_string()
@@ -321,7 +374,11 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         100.0 * r.map_quality.free_marked_occupied,
     );
     if let Some(path) = &a.report {
-        std::fs::write(path, serde_json::to_string_pretty(r)?)
+        let mut json = serde_json::to_value(r)?;
+        if let Some(sync) = &sync {
+            json["sync"] = serde_json::to_value(sync)?;
+        }
+        std::fs::write(path, serde_json::to_string_pretty(&json)?)
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     if let (Some(path), Some(nav)) = (&a.map, &sim.navigator) {

@@ -15,8 +15,27 @@
 //! which the planner would cross at the unknown cost. For planning (the
 //! chamfer map, inflation, the proximity alert) a cell is an obstacle from
 //! [`PLANNING_OBSTACLE`] up (two hits' worth more than misses, P = 0.85).
+//!
+//! Shared map (issue 6): a building's fused map, downloaded or received
+//! live as [`wayfinder_api::map_tiles::Tile`]s, is a prior: [`apply_shared`]
+//! writes a shared value into every cell this wearable has not observed
+//! itself (its own observations then fuse on top of it, so a few
+//! consistent frames override a stale prior), and never into a cell it has
+//! observed (the shared value already holds this wearable's uploads, and
+//! its own view of a cell it has seen is the one to trust). Every
+//! observation is also summed, unclamped by the map (clamped to
+//! `max - min`), into a pending delta that [`take_update`] hands out as a
+//! [`MapUpdate`] for the building server and resets. The pending grid holds
+//! one value per cell, so it is a bounded queue: while the server cannot
+//! be reached, evidence keeps summing into it and nothing is lost.
+//! Shared tiles are 256 x 256 cells of 5 cm ([`wayfinder_api::map_tiles`]),
+//! in the same level frame: shared cell (i, j) is GTM cell (i, j).
+//!
+//! [`apply_shared`]: GlobalMap::apply_shared
+//! [`take_update`]: GlobalMap::take_update
 
 use nalgebra::Vector2;
+use wayfinder_api::map_tiles::{CELL_M, MapUpdate, TILE_AREA, TILE_CELLS, Tile, TileDelta, TileId};
 use wayfinder_api::{CellState, FusionRule, LogOdds};
 
 use super::tiled_grid::TiledGrid;
@@ -34,19 +53,137 @@ pub struct GlobalMap {
     /// Cells whose state changed in the last update, each once.
     changed: Vec<(usize, usize)>,
     updates: u64,
+    /// Cells this wearable has observed (shared values no longer apply).
+    own: TiledGrid<bool>,
+    /// Own evidence not yet handed out by `take_update`, per cell.
+    pending: TiledGrid<i16>,
+    /// Shared tiles holding pending evidence (flags by shared tile index,
+    /// and the list of flagged tiles).
+    pending_flag: Vec<bool>,
+    pending_tiles: Vec<TileId>,
+    shared_tiles_x: usize,
 }
 
 impl GlobalMap {
     /// A map of a `width_m` x `height_m` level at `cell_m`, all unknown.
     pub fn new(width_m: f64, height_m: f64, cell_m: f64, rule: FusionRule) -> GlobalMap {
-        let w = (width_m / cell_m).ceil() as usize;
-        let h = (height_m / cell_m).ceil() as usize;
+        // The building server's rule (a level of 20 m is 400 cells of 5 cm
+        // however 20 / 0.05 rounds), so uploads never reach past its edge.
+        let cells = |m: f64| (m / cell_m - 1e-9).ceil().max(1.0) as usize;
+        let (w, h) = (cells(width_m), cells(height_m));
+        let (stx, sty) = (w.div_ceil(TILE_CELLS), h.div_ceil(TILE_CELLS));
         GlobalMap {
             cell_m,
             rule,
             cells: TiledGrid::new(w, h, 0),
             changed: Vec::with_capacity(1 << 14),
             updates: 0,
+            own: TiledGrid::new(w, h, false),
+            pending: TiledGrid::new(w, h, 0),
+            pending_flag: vec![false; stx * sty],
+            pending_tiles: Vec::with_capacity(stx * sty),
+            shared_tiles_x: stx,
+        }
+    }
+
+    /// Whether this map can exchange tiles with the building server (its
+    /// cells are the shared map's 5 cm).
+    pub fn shares_cells(&self) -> bool {
+        (self.cell_m - CELL_M).abs() < 1e-9
+    }
+
+    /// Cells with any evidence (log-odds other than 0, P != 0.5).
+    pub fn known_cells(&self) -> usize {
+        self.cells.count(|v| v != 0)
+    }
+
+    /// Whether this wearable has observed a cell itself.
+    pub fn observed_here(&self, i: usize, j: usize) -> bool {
+        self.own.get(i, j)
+    }
+
+    /// Writes a shared tile's values into the cells this wearable has not
+    /// observed (module docs), noting state changes like an update does
+    /// (call [`clear_changes`] first). Cells outside the level are ignored.
+    /// Returns how many cells changed value.
+    ///
+    /// [`clear_changes`]: GlobalMap::clear_changes
+    pub fn apply_shared(&mut self, tile: &Tile) -> usize {
+        debug_assert!(self.shares_cells(), "apply_shared needs 5 cm cells");
+        let (i0, j0) = (
+            tile.id.tx as usize * TILE_CELLS,
+            tile.id.ty as usize * TILE_CELLS,
+        );
+        if i0 >= self.width() || j0 >= self.height() || tile.cells.len() != TILE_AREA {
+            return 0;
+        }
+        let (w, h) = (
+            TILE_CELLS.min(self.width() - i0),
+            TILE_CELLS.min(self.height() - j0),
+        );
+        let mut written = 0;
+        for y in 0..h {
+            let row = &tile.cells[y * TILE_CELLS..y * TILE_CELLS + w];
+            for (x, &shared) in row.iter().enumerate() {
+                let (i, j) = (i0 + x, j0 + y);
+                let value = shared.clamp(self.rule.min, self.rule.max);
+                let before = self.cells.get(i, j);
+                if before == value || self.own.get(i, j) {
+                    continue;
+                }
+                self.cells.set(i, j, value);
+                written += 1;
+                self.note_change(i, j, before, value);
+            }
+        }
+        written
+    }
+
+    /// Whether any own evidence waits to be handed out.
+    pub fn has_pending(&self) -> bool {
+        !self.pending_tiles.is_empty()
+    }
+
+    /// Hands out the own evidence gathered since the last call as an
+    /// update numbered `sequence` (None if there is none) and resets it.
+    pub fn take_update(&mut self, sequence: u64) -> Option<MapUpdate> {
+        if self.pending_tiles.is_empty() {
+            return None;
+        }
+        self.pending_tiles.sort_unstable_by_key(|t| (t.ty, t.tx));
+        let mut update = MapUpdate {
+            sequence,
+            tiles: Vec::with_capacity(self.pending_tiles.len()),
+        };
+        for id in self.pending_tiles.drain(..) {
+            self.pending_flag[id.ty as usize * self.shared_tiles_x + id.tx as usize] = false;
+            let (i0, j0) = (id.tx as usize * TILE_CELLS, id.ty as usize * TILE_CELLS);
+            let (i1, j1) = (
+                (i0 + TILE_CELLS).min(self.pending.width()),
+                (j0 + TILE_CELLS).min(self.pending.height()),
+            );
+            let mut cells = Vec::new();
+            for j in j0..j1 {
+                for i in i0..i1 {
+                    let d = self.pending.get(i, j);
+                    if d != 0 {
+                        cells.push((TileId::of_cell(i, j).1, d));
+                        self.pending.set(i, j, 0);
+                    }
+                }
+            }
+            if !cells.is_empty() {
+                update.tiles.push(TileDelta { tile: id, cells });
+            }
+        }
+        (!update.tiles.is_empty()).then_some(update)
+    }
+
+    fn note_change(&mut self, i: usize, j: usize, before: LogOdds, after: LogOdds) {
+        if self.rule.state(before) != self.rule.state(after)
+            || (before >= PLANNING_OBSTACLE) != (after >= PLANNING_OBSTACLE)
+        {
+            self.changed.push((i, j));
         }
     }
 
@@ -133,6 +270,12 @@ impl GlobalMap {
         self.updates += 1;
     }
 
+    /// Forgets the last changes without starting a frame's update (before
+    /// [`apply_shared`](GlobalMap::apply_shared) between frames).
+    pub fn clear_changes(&mut self) {
+        self.changed.clear();
+    }
+
     /// Fuses one observation into a cell, noting a state change.
     #[inline]
     pub fn observe(&mut self, i: usize, j: usize, observation: LogOdds) {
@@ -140,11 +283,21 @@ impl GlobalMap {
         let after = self.rule.fuse(before, observation);
         if after != before {
             self.cells.set(i, j, after);
-            if self.rule.state(before) != self.rule.state(after)
-                || (before >= PLANNING_OBSTACLE) != (after >= PLANNING_OBSTACLE)
-            {
-                self.changed.push((i, j));
-            }
+            self.note_change(i, j, before, after);
+        }
+        if !self.own.get(i, j) {
+            self.own.set(i, j, true);
+        }
+        let span = self.rule.max as i32 - self.rule.min as i32;
+        let p = self.pending.get_mut(i, j);
+        *p = (*p as i32 + observation as i32).clamp(-span, span) as i16;
+        let tile = (j / TILE_CELLS) * self.shared_tiles_x + i / TILE_CELLS;
+        if !self.pending_flag[tile] {
+            self.pending_flag[tile] = true;
+            self.pending_tiles.push(TileId {
+                tx: (i / TILE_CELLS) as u32,
+                ty: (j / TILE_CELLS) as u32,
+            });
         }
     }
 
@@ -216,5 +369,99 @@ mod tests {
         assert_eq!(m.allocated_bytes(), 64 * 64 * 2);
         assert_eq!(m.cell_of(Vector2::new(0.51, 0.49)), Some((10, 9)));
         assert_eq!(m.cell_of(Vector2::new(-0.01, 0.0)), None);
+    }
+
+    #[test]
+    fn own_evidence_goes_out_once_and_comes_back_as_a_prior_that_own_cells_ignore() {
+        let rule = FusionRule::default();
+        let mut a = GlobalMap::new(20.0, 15.0, 0.05, rule);
+        assert!(a.shares_cells() && !a.has_pending());
+        assert_eq!(a.take_update(1), None);
+        // Wearable A sees a wall at column 300 (shared tile 1) three times
+        // and floor at (10, 10) (tile 0) once.
+        for _ in 0..3 {
+            a.begin_update();
+            for j in 0..40 {
+                a.observe(300, j, rule.hit);
+            }
+            a.observe(10, 10, rule.miss);
+        }
+        let update = a.take_update(7).expect("evidence");
+        assert_eq!(update.sequence, 7);
+        assert_eq!(
+            update.tiles.iter().map(|t| t.tile).collect::<Vec<_>>(),
+            [TileId { tx: 0, ty: 0 }, TileId { tx: 1, ty: 0 }]
+        );
+        // Unclamped by the map: three hits are 255 even though a cell
+        // would hold the same; the server clamps when it fuses.
+        assert_eq!(
+            update.tiles[0].cells,
+            [(TileId::of_cell(10, 10).1, 3 * rule.miss)]
+        );
+        assert_eq!(update.tiles[1].cells.len(), 40);
+        assert!(
+            update.tiles[1]
+                .cells
+                .iter()
+                .all(|&(_, d)| d == 3 * rule.hit)
+        );
+        assert_eq!(a.take_update(8), None, "handed out once");
+
+        // The server fuses it into its tiles (api's rule) ...
+        let mut shared: Vec<Tile> = update
+            .tiles
+            .iter()
+            .map(|d| {
+                let mut t = Tile::unknown(d.tile);
+                t.fuse(d, &rule);
+                t
+            })
+            .collect();
+        // ... and wearable B, which saw row 20 of column 300 as floor
+        // itself, takes them as a prior.
+        let mut b = GlobalMap::new(20.0, 15.0, 0.05, rule);
+        b.begin_update();
+        b.observe(300, 20, rule.miss);
+        b.clear_changes();
+        let written: usize = shared.iter().map(|t| b.apply_shared(t)).sum();
+        assert_eq!(written, 1 + 39);
+        assert_eq!(b.log_odds(300, 5), 3 * rule.hit);
+        assert!(b.is_obstacle(300, 5), "a prior wall is a planning obstacle");
+        assert_eq!(b.log_odds(300, 20), rule.miss, "own observation kept");
+        assert_eq!(b.log_odds(10, 10), 3 * rule.miss);
+        assert!(b.changed().contains(&(300, 5)));
+        assert_eq!(b.known_cells(), 41);
+        // B's own observation fuses on top of the prior; a newer shared
+        // value then no longer touches that cell.
+        b.begin_update();
+        b.observe(300, 5, rule.miss);
+        assert_eq!(b.log_odds(300, 5), 3 * rule.hit + rule.miss);
+        shared[1].cells[TileId::of_cell(300, 5).1 as usize] = rule.max;
+        b.clear_changes();
+        assert_eq!(b.apply_shared(&shared[1]), 0);
+        assert_eq!(b.log_odds(300, 5), 3 * rule.hit + rule.miss);
+        // B's upload holds only B's own evidence, not the prior.
+        let mine = b.take_update(1).expect("B's evidence");
+        let cells: Vec<(u16, LogOdds)> = mine.tiles.iter().flat_map(|t| t.cells.clone()).collect();
+        assert_eq!(
+            cells,
+            [
+                (TileId::of_cell(300, 5).1, rule.miss),
+                (TileId::of_cell(300, 20).1, rule.miss)
+            ]
+        );
+    }
+
+    #[test]
+    fn shared_tiles_past_the_level_edge_are_cut_and_values_clamped() {
+        let rule = FusionRule::default();
+        // 15 m = 300 cells: shared tile 1 covers columns 256..512.
+        let mut m = GlobalMap::new(15.0, 15.0, 0.05, rule);
+        let mut t = Tile::unknown(TileId { tx: 1, ty: 1 });
+        t.cells.fill(i16::MAX);
+        assert_eq!(m.apply_shared(&t), 44 * 44);
+        assert_eq!(m.log_odds(299, 299), rule.max);
+        assert_eq!(m.apply_shared(&Tile::unknown(TileId { tx: 2, ty: 0 })), 0);
+        assert_eq!(m.known_cells(), 44 * 44);
     }
 }

@@ -195,6 +195,14 @@ pub struct SimulationReport {
     pub map_quality: MapQuality,
     /// Why the run ended.
     pub ended: String,
+    /// With a shared map: cells with shared evidence before the first
+    /// frame.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub prior_known_cells: Option<usize>,
+    /// With a shared map: tiles in the uploads the server acknowledged
+    /// (set by whoever closes the link).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uploaded_tiles: Option<usize>,
     /// Per-frame trace (when kept).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub trace: Vec<TraceFrame>,
@@ -227,7 +235,20 @@ pub struct Simulation {
     pub navigator: Option<Navigator>,
 }
 
-/// Runs one trial from POI `from` to POI `to` on `level`.
+/// A building's shared map the walk exchanges with (issue 6; the live
+/// Zenoh link `crate::sync::link::SharedMapLink` is one). The closed loop
+/// calls it around the pipeline, never inside a stage.
+pub trait MapShare {
+    /// Merges the shared map into the pipeline before its first frame;
+    /// the cells it then knows.
+    fn prior(&mut self, nav: &mut Navigator) -> usize;
+    /// After each frame at walk time `t_s`: merges what arrived, hands out
+    /// own evidence when due. Must not block.
+    fn exchange(&mut self, t_s: f64, nav: &mut Navigator);
+}
+
+/// Runs one trial from POI `from` to POI `to` on `level`, exchanging the
+/// map with `share` if given.
 #[allow(clippy::too_many_arguments)]
 pub fn simulate(
     building_name: &str,
@@ -236,6 +257,7 @@ pub fn simulate(
     from: (&str, Vector2<f64>),
     to: (&str, Vector2<f64>),
     opts: &SimulateOptions,
+    mut share: Option<&mut dyn MapShare>,
     progress: &mut dyn FnMut(f64, f64),
 ) -> Result<Simulation> {
     let shortest = scripted_path(level, from.1, to.1)
@@ -277,6 +299,7 @@ pub fn simulate(
     let mut said_arrived = false;
     let mut cane = CaneWalker::new(to.1);
     let mut init_attempts = 0;
+    let mut prior_known_cells = None;
 
     for tick in 0..max_ticks {
         let t = tick as f64 * dt;
@@ -326,6 +349,9 @@ pub fn simulate(
                                 init.world_from_camera,
                             );
                             n.set_goal(to.1);
+                            if let Some(share) = share.as_deref_mut() {
+                                prior_known_cells = Some(share.prior(&mut n));
+                            }
                             nav = Some(n);
                         }
                         Err(e) => {
@@ -392,6 +418,9 @@ pub fn simulate(
                         said_arrived = true;
                     }
                     last_out = Some(out);
+                    if let Some(share) = share.as_deref_mut() {
+                        share.exchange(t, n);
+                    }
                 }
                 // Drop gyro samples older than the last frame.
                 let keep = gyro.partition_point(|s| s.0 < t - 0.5);
@@ -485,6 +514,8 @@ pub fn simulate(
         final_pose_error_m,
         map_quality,
         ended,
+        prior_known_cells,
+        uploaded_tiles: None,
         trace,
     };
     Ok(Simulation {

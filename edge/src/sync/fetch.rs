@@ -1,28 +1,20 @@
-//! The wearable's Zenoh link to the building servers (issue 6): a client
-//! session to one or more routers (failover), and what a wearable does on
-//! choosing a building: find it, fetch its POIs and its shared map.
-//!
-//! [`fetch`] writes a building's download to a folder, the layout the
-//! on-disk cache uses:
-//! ```text
-//! DIR/building.json        the building (api::catalog::BuildingRecord)
-//! DIR/pois.json            its POIs (api::catalog::PoiRecord list)
-//! DIR/level_{n}.tiles      each level's fused tiles (api::map_tiles tile set)
-//! DIR/fetch.json           what was fetched: endpoints, versions, counts
-//! ```
-//! Keys come from `api::keys` only.
+//! `fetch`: find a building by name or GPS over Zenoh and download its
+//! POIs and every level's shared map into a cache folder
+//! ([`super::cache`] layout). A folder that already holds the building is
+//! brought up to date: only tiles newer than its copy are asked for
+//! (`since=`).
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow, bail};
 use serde::Serialize;
-use wayfinder_api::catalog::{BuildingRecord, ErrorBody, PoiRecord};
+use wayfinder_api::catalog::{BuildingRecord, PoiRecord};
 use wayfinder_api::keys;
 use wayfinder_api::map_tiles::TileSet;
 
-/// How long one query may take before the router is taken as gone.
-pub const QUERY_TIMEOUT: Duration = Duration::from_secs(5);
+use super::cache::{BuildingCache, merge_tiles};
+use super::query;
 
 /// Which building to fetch.
 #[derive(Debug, Clone, PartialEq)]
@@ -40,6 +32,19 @@ pub enum BuildingChoice {
     },
 }
 
+/// One level of a [`fetch`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct FetchedLevel {
+    /// The level.
+    pub level: i32,
+    /// Its map version (the next `since=`).
+    pub version: i64,
+    /// Tiles in the folder.
+    pub tiles: usize,
+    /// Of those, downloaded now (the rest were up to date).
+    pub downloaded: usize,
+}
+
 /// What [`fetch`] wrote.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Fetched {
@@ -51,66 +56,12 @@ pub struct Fetched {
     pub endpoints: Vec<String>,
     /// POIs fetched.
     pub pois: usize,
-    /// Per level: (level, map version, tiles).
-    pub levels: Vec<(i32, i64, usize)>,
+    /// Per level: its map as it now is in the folder.
+    pub levels: Vec<FetchedLevel>,
     /// Wall time of the whole download, ms.
     pub elapsed_ms: f64,
     /// The folder.
     pub out: PathBuf,
-}
-
-/// A client session to the first reachable of `endpoints` (each a Zenoh
-/// endpoint such as `tcp/10.0.0.2:7447`), discovery off.
-pub async fn connect(endpoints: &[String]) -> Result<zenoh::Session> {
-    if endpoints.is_empty() {
-        bail!("no Zenoh endpoint: give --zenoh tcp/HOST:PORT");
-    }
-    let mut c = zenoh::Config::default();
-    let set = |c: &mut zenoh::Config, k: &str, v: &str| {
-        c.insert_json5(k, v)
-            .map_err(|e| anyhow!("Zenoh setting {k} = {v}: {e}"))
-    };
-    set(&mut c, "mode", "\"client\"")?;
-    set(
-        &mut c,
-        "connect/endpoints",
-        &serde_json::to_string(endpoints)?,
-    )?;
-    set(&mut c, "scouting/multicast/enabled", "false")?;
-    set(&mut c, "scouting/gossip/enabled", "false")?;
-    zenoh::open(c).await.map_err(|e| {
-        anyhow!(
-            "cannot reach a Zenoh router at {}: {e}",
-            endpoints.join(", ")
-        )
-    })
-}
-
-/// Every reply to `selector` (an error reply is an error), within
-/// [`QUERY_TIMEOUT`].
-async fn query(session: &zenoh::Session, selector: &str) -> Result<Vec<(String, Vec<u8>)>> {
-    let replies = session
-        .get(selector)
-        .timeout(QUERY_TIMEOUT)
-        .await
-        .map_err(|e| anyhow!("query {selector}: {e}"))?;
-    let mut out = Vec::new();
-    while let Ok(reply) = replies.recv_async().await {
-        match reply.result() {
-            Ok(sample) => out.push((
-                sample.key_expr().as_str().to_string(),
-                sample.payload().to_bytes().to_vec(),
-            )),
-            Err(e) => {
-                let body = e.payload().to_bytes();
-                let message = serde_json::from_slice::<ErrorBody>(&body)
-                    .map(|b| b.error)
-                    .unwrap_or_else(|_| String::from_utf8_lossy(&body).into_owned());
-                bail!("the server says: {message}");
-            }
-        }
-    }
-    Ok(out)
 }
 
 /// Finds the building, downloads its POIs and every level's tiles, and
@@ -172,32 +123,53 @@ pub async fn fetch(
     let poi_list: Vec<PoiRecord> =
         serde_json::from_slice(pois).context("the POI list is not valid JSON")?;
 
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let cache = BuildingCache::new(out);
+    if let Some(held) = cache.read_building()?
+        && held.id != building.id
+    {
+        bail!(
+            "{} holds building \"{}\" (id {}), not \"{}\" (id {}): give another folder",
+            out.display(),
+            held.name,
+            held.id,
+            building.name,
+            building.id
+        );
+    }
     let mut levels = Vec::new();
     for level in &building.levels {
+        // A damaged copy is fetched again whole.
+        let mut set = cache
+            .read_level(level.level)
+            .ok()
+            .flatten()
+            .unwrap_or_default();
         let replies = query(
             session,
-            &format!("{}?since=0", keys::level_tiles(building.id, level.level)),
+            &format!(
+                "{}?since={}",
+                keys::level_tiles(building.id, level.level),
+                set.level_version
+            ),
         )
         .await?;
-        let mut set = TileSet::default();
+        let mut downloaded = Vec::new();
         for (key, bytes) in replies {
             let one = TileSet::decode(&bytes).with_context(|| format!("tile {key}"))?;
             set.level_version = set.level_version.max(one.level_version);
-            set.tiles.extend(one.tiles);
+            downloaded.extend(one.tiles);
         }
-        set.tiles.sort_by_key(|t| (t.id.ty, t.id.tx));
-        std::fs::write(
-            out.join(format!("level_{}.tiles", level.level)),
-            set.encode(),
-        )?;
-        levels.push((level.level, set.level_version, set.tiles.len()));
+        let downloaded = merge_tiles(&mut set, downloaded);
+        cache.write_level(level.level, &set)?;
+        levels.push(FetchedLevel {
+            level: level.level,
+            version: set.level_version,
+            tiles: set.tiles.len(),
+            downloaded,
+        });
     }
-    std::fs::write(
-        out.join("building.json"),
-        serde_json::to_vec_pretty(&building)?,
-    )?;
-    std::fs::write(out.join("pois.json"), serde_json::to_vec_pretty(&poi_list)?)?;
+    cache.write_json("building.json", &building)?;
+    cache.write_json("pois.json", &poi_list)?;
     let fetched = Fetched {
         building_id: building.id,
         name: building.name.clone(),
@@ -207,6 +179,6 @@ pub async fn fetch(
         elapsed_ms: start.elapsed().as_secs_f64() * 1e3,
         out: out.to_path_buf(),
     };
-    std::fs::write(out.join("fetch.json"), serde_json::to_vec_pretty(&fetched)?)?;
+    cache.write_json("fetch.json", &fetched)?;
     Ok(fetched)
 }
