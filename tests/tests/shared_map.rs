@@ -296,7 +296,7 @@ fn a_changed_tile_reaches_the_other_wearable_and_the_latency_is_measured() {
         a.exchange(round as f64, &mut map_a);
         let arrived = eventually(Duration::from_secs(5), || {
             b.exchange(round as f64, &mut map_b);
-            map_b.log_odds(i, j) != 0
+            map_b.shared(i, j) != 0
         });
         assert!(arrived, "round {round}: cell ({i}, {j}) reached B");
         let tile = TileId::of_cell(i, j).0;
@@ -434,7 +434,7 @@ fn killing_and_restarting_the_router_loses_no_delta() {
     assert!(
         eventually(Duration::from_secs(15), || {
             b.exchange(t, &mut map_b);
-            (1..=5).all(|k| map_b.log_odds(20 * k, 50) != 0)
+            (1..=5).all(|k| map_b.shared(20 * k, 50) != 0)
         }),
         "B caught up"
     );
@@ -582,7 +582,7 @@ fn a_whole_100_m_level_is_ready_and_its_time_is_measured() {
         times_ms.push(start.elapsed().as_secs_f64() * 1e3);
         assert_eq!(known, 2000 * 2000);
         assert_eq!(link.report().downloaded_tiles, 64);
-        assert_eq!(map.log_odds(0, 0), rule.max);
+        assert_eq!(map.shared(0, 0), rule.max);
         let _ = link.finish(&mut map, Duration::from_secs(1));
     }
     let tile_bytes = Tile::unknown(TileId { tx: 0, ty: 0 }).cells.len() * 2;
@@ -704,7 +704,7 @@ fn a_wearable_that_starts_offline_goes_live_when_the_server_comes_up() {
     assert!(
         eventually(Duration::from_secs(20), || {
             link.exchange(1.0, &mut map);
-            link.online() && link.outstanding() == 0 && map.log_odds(256, 0) == rule.max
+            link.online() && link.outstanding() == 0 && map.shared(256, 0) == rule.max
         }),
         "live: {:?}",
         link.report()

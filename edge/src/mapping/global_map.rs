@@ -17,13 +17,23 @@
 //! [`PLANNING_OBSTACLE`] up (two hits' worth more than misses, P = 0.85).
 //!
 //! Shared map (issue 6): a building's fused map, downloaded or received
-//! live as [`wayfinder_api::map_tiles::Tile`]s, is a prior: [`apply_shared`]
-//! writes a shared value into every cell this wearable has not observed
-//! itself (its own observations then fuse on top of it, so a few
-//! consistent frames override a stale prior), and never into a cell it has
-//! observed (the shared value already holds this wearable's uploads, and
-//! its own view of a cell it has seen is the one to trust). Every
-//! observation is also summed, unclamped by the map (clamped to
+//! live as [`wayfinder_api::map_tiles::Tile`]s, is a prior held in a layer
+//! of its own ([`apply_shared`], [`shared`]). It never enters this
+//! wearable's log-odds: obstacles, the distance map, the proximity alert,
+//! waypoints and "map unknown ahead" stay this wearable's own evidence.
+//! The prior only lowers the planning cost of cells this wearable has not
+//! observed: where the shared map says free floor, [`planning_state`] says
+//! traversable, so paths prefer floor others walked over the unknown.
+//! Once this wearable observes a cell, its own state decides (own
+//! observations override the prior). A wrong shared map (a walker whose
+//! pose drifted) can therefore mislead a plan until the camera sees, but
+//! never block one or hide an obstacle. Measured reason: with the shared
+//! values fused into the log-odds, one walk whose pose drifted (103 lost
+//! frames, 12.8 % of free cells marked occupied) put walls across the
+//! mobility course's corridor, and the next two walkers found no path for
+//! 98 s and 131 s.
+//!
+//! Every observation is also summed, unclamped by the map (clamped to
 //! `max - min`), into a pending delta that [`take_update`] hands out as a
 //! [`MapUpdate`] for the building server and resets. The pending grid holds
 //! one value per cell, so it is a bounded queue: while the server cannot
@@ -33,6 +43,8 @@
 //!
 //! [`apply_shared`]: GlobalMap::apply_shared
 //! [`take_update`]: GlobalMap::take_update
+//! [`shared`]: GlobalMap::shared
+//! [`planning_state`]: GlobalMap::planning_state
 
 use nalgebra::Vector2;
 use wayfinder_api::map_tiles::{CELL_M, MapUpdate, TILE_AREA, TILE_CELLS, Tile, TileDelta, TileId};
@@ -55,6 +67,8 @@ pub struct GlobalMap {
     updates: u64,
     /// Cells this wearable has observed (shared values no longer apply).
     own: TiledGrid<bool>,
+    /// The shared map (prior), as received.
+    prior: TiledGrid<LogOdds>,
     /// Own evidence not yet handed out by `take_update`, per cell.
     pending: TiledGrid<i16>,
     /// Shared tiles holding pending evidence (flags by shared tile index,
@@ -79,6 +93,7 @@ impl GlobalMap {
             changed: Vec::with_capacity(1 << 14),
             updates: 0,
             own: TiledGrid::new(w, h, false),
+            prior: TiledGrid::new(w, h, 0),
             pending: TiledGrid::new(w, h, 0),
             pending_flag: vec![false; stx * sty],
             pending_tiles: Vec::with_capacity(stx * sty),
@@ -92,9 +107,36 @@ impl GlobalMap {
         (self.cell_m - CELL_M).abs() < 1e-9
     }
 
-    /// Cells with any evidence (log-odds other than 0, P != 0.5).
+    /// Cells with any evidence, own or shared (log-odds other than 0).
     pub fn known_cells(&self) -> usize {
-        self.cells.count(|v| v != 0)
+        let own = self.cells.count(|v| v != 0);
+        let shared_only = (0..self.height())
+            .flat_map(|j| (0..self.width()).map(move |i| (i, j)))
+            .filter(|&(i, j)| self.cells.get(i, j) == 0 && self.prior.get(i, j) != 0)
+            .count();
+        own + shared_only
+    }
+
+    /// A cell's shared (prior) value, 0 where the shared map knows nothing.
+    #[inline]
+    pub fn shared(&self, i: usize, j: usize) -> LogOdds {
+        self.prior.get(i, j)
+    }
+
+    /// The state planning costs a cell by: this wearable's own state where
+    /// it has observed the cell or holds evidence, else traversable where
+    /// the shared map says free floor, else unknown (a shared wall only
+    /// counts once seen: module docs).
+    #[inline]
+    pub fn planning_state(&self, i: usize, j: usize) -> CellState {
+        let own = self.cells.get(i, j);
+        if own != 0 || self.own.get(i, j) {
+            return self.rule.state(own);
+        }
+        match self.rule.state(self.prior.get(i, j)) {
+            CellState::Traversable => CellState::Traversable,
+            _ => CellState::Unknown,
+        }
     }
 
     /// Whether this wearable has observed a cell itself.
@@ -102,11 +144,12 @@ impl GlobalMap {
         self.own.get(i, j)
     }
 
-    /// Writes a shared tile's values into the cells this wearable has not
-    /// observed (module docs), noting state changes like an update does
-    /// (call [`clear_changes`] first). Cells outside the level are ignored.
-    /// Returns how many cells changed value.
+    /// Takes a shared tile as the prior (module docs), noting the cells
+    /// whose [`planning_state`] changed like an update does (call
+    /// [`clear_changes`] first). Cells outside the level are ignored.
+    /// Returns how many cells' shared value changed.
     ///
+    /// [`planning_state`]: GlobalMap::planning_state
     /// [`clear_changes`]: GlobalMap::clear_changes
     pub fn apply_shared(&mut self, tile: &Tile) -> usize {
         debug_assert!(self.shares_cells(), "apply_shared needs 5 cm cells");
@@ -127,13 +170,15 @@ impl GlobalMap {
             for (x, &shared) in row.iter().enumerate() {
                 let (i, j) = (i0 + x, j0 + y);
                 let value = shared.clamp(self.rule.min, self.rule.max);
-                let before = self.cells.get(i, j);
-                if before == value || self.own.get(i, j) {
+                if self.prior.get(i, j) == value {
                     continue;
                 }
-                self.cells.set(i, j, value);
+                let before = self.planning_state(i, j);
+                self.prior.set(i, j, value);
                 written += 1;
-                self.note_change(i, j, before, value);
+                if self.planning_state(i, j) != before {
+                    self.changed.push((i, j));
+                }
             }
         }
         written
@@ -408,7 +453,7 @@ mod tests {
         assert_eq!(a.take_update(8), None, "handed out once");
 
         // The server fuses it into its tiles (api's rule) ...
-        let mut shared: Vec<Tile> = update
+        let shared: Vec<Tile> = update
             .tiles
             .iter()
             .map(|d| {
@@ -424,29 +469,40 @@ mod tests {
         b.observe(300, 20, rule.miss);
         b.clear_changes();
         let written: usize = shared.iter().map(|t| b.apply_shared(t)).sum();
-        assert_eq!(written, 1 + 39);
-        assert_eq!(b.log_odds(300, 5), 3 * rule.hit);
-        assert!(b.is_obstacle(300, 5), "a prior wall is a planning obstacle");
-        assert_eq!(b.log_odds(300, 20), rule.miss, "own observation kept");
-        assert_eq!(b.log_odds(10, 10), 3 * rule.miss);
-        assert!(b.changed().contains(&(300, 5)));
+        assert_eq!(written, 1 + 40);
         assert_eq!(b.known_cells(), 41);
-        // B's own observation fuses on top of the prior; a newer shared
-        // value then no longer touches that cell.
+        // The prior never enters B's own log-odds: a shared wall is no
+        // obstacle until B sees it; shared floor plans as traversable.
+        assert_eq!((b.shared(300, 5), b.log_odds(300, 5)), (3 * rule.hit, 0));
+        assert!(!b.is_obstacle(300, 5));
+        assert_eq!(b.planning_state(300, 5), CellState::Unknown);
+        assert_eq!(
+            b.planning_state(10, 10),
+            CellState::Unknown,
+            "-123 is not yet free"
+        );
+        assert!(b.changed().is_empty(), "no planning state changed");
+        let mut floor = Tile::unknown(TileId { tx: 0, ty: 0 });
+        floor.cells[TileId::of_cell(10, 10).1 as usize] = rule.min;
+        assert_eq!(b.apply_shared(&floor), 1);
+        assert_eq!(b.planning_state(10, 10), CellState::Traversable);
+        assert_eq!(b.changed(), [(10, 10)]);
+        // Own observations override: B's floor at (300, 20) stays its own.
+        assert_eq!(b.planning_state(300, 20), CellState::Unknown);
         b.begin_update();
-        b.observe(300, 5, rule.miss);
-        assert_eq!(b.log_odds(300, 5), 3 * rule.hit + rule.miss);
-        shared[1].cells[TileId::of_cell(300, 5).1 as usize] = rule.max;
-        b.clear_changes();
-        assert_eq!(b.apply_shared(&shared[1]), 0);
-        assert_eq!(b.log_odds(300, 5), 3 * rule.hit + rule.miss);
+        b.observe(10, 10, rule.hit);
+        assert_eq!(
+            b.planning_state(10, 10),
+            CellState::Unknown,
+            "B saw something"
+        );
         // B's upload holds only B's own evidence, not the prior.
         let mine = b.take_update(1).expect("B's evidence");
         let cells: Vec<(u16, LogOdds)> = mine.tiles.iter().flat_map(|t| t.cells.clone()).collect();
         assert_eq!(
             cells,
             [
-                (TileId::of_cell(300, 5).1, rule.miss),
+                (TileId::of_cell(10, 10).1, rule.hit),
                 (TileId::of_cell(300, 20).1, rule.miss)
             ]
         );
@@ -460,7 +516,8 @@ mod tests {
         let mut t = Tile::unknown(TileId { tx: 1, ty: 1 });
         t.cells.fill(i16::MAX);
         assert_eq!(m.apply_shared(&t), 44 * 44);
-        assert_eq!(m.log_odds(299, 299), rule.max);
+        assert_eq!(m.shared(299, 299), rule.max);
+        assert_eq!(m.log_odds(299, 299), 0);
         assert_eq!(m.apply_shared(&Tile::unknown(TileId { tx: 2, ty: 0 })), 0);
         assert_eq!(m.known_cells(), 44 * 44);
     }

@@ -92,7 +92,7 @@ impl PlanningWeights {
         if d < self.inflation_units {
             return 0;
         }
-        let base = match gtm.state(i, j) {
+        let base = match gtm.planning_state(i, j) {
             CellState::Traversable => 1,
             CellState::Unknown => self.config.unknown_weight,
             CellState::NonTraversable => return 0,

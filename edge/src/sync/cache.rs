@@ -46,14 +46,9 @@ impl BuildingCache {
     /// A level's cached tiles; None if there are none. A file that does
     /// not decode is an error naming it.
     pub fn read_level(&self, level: i32) -> Result<Option<TileSet>> {
-        let path = self.level_path(level);
-        match std::fs::read(&path) {
-            Ok(bytes) => TileSet::decode(&bytes)
-                .map(Some)
-                .with_context(|| format!("cached map {} is damaged", path.display())),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
-        }
+        self.read(&self.level_path(level), "cached map", |bytes| {
+            TileSet::decode(bytes).map_err(anyhow::Error::from)
+        })
     }
 
     /// Replaces a level's cached tiles.
@@ -63,23 +58,30 @@ impl BuildingCache {
 
     /// The cached building; None if there is none.
     pub fn read_building(&self) -> Result<Option<BuildingRecord>> {
-        let path = self.dir.join("building.json");
-        match std::fs::read(&path) {
-            Ok(bytes) => serde_json::from_slice(&bytes)
-                .map(Some)
-                .with_context(|| format!("cached building {} is damaged", path.display())),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
-        }
+        self.read(&self.dir.join("building.json"), "cached building", |b| {
+            serde_json::from_slice(b).map_err(anyhow::Error::from)
+        })
     }
 
     /// The cached POIs; None if there are none.
     pub fn read_pois(&self) -> Result<Option<Vec<PoiRecord>>> {
-        let path = self.dir.join("pois.json");
-        match std::fs::read(&path) {
-            Ok(bytes) => serde_json::from_slice(&bytes)
+        self.read(&self.dir.join("pois.json"), "cached POIs", |b| {
+            serde_json::from_slice(b).map_err(anyhow::Error::from)
+        })
+    }
+
+    /// A file parsed by `parse`; None if it does not exist; an error
+    /// naming the file (as `what`) if it cannot be read or parsed.
+    fn read<T>(
+        &self,
+        path: &Path,
+        what: &str,
+        parse: impl FnOnce(&[u8]) -> Result<T>,
+    ) -> Result<Option<T>> {
+        match std::fs::read(path) {
+            Ok(bytes) => parse(&bytes)
                 .map(Some)
-                .with_context(|| format!("cached POIs {} are damaged", path.display())),
+                .with_context(|| format!("{what} {} is damaged", path.display())),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
             Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
         }
