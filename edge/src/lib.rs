@@ -37,4 +37,5 @@ pub mod sim;
 pub mod stats;
 pub mod sync;
 pub mod tum;
+pub mod vest;
 pub mod vision;

@@ -488,3 +488,16 @@ fn simulate_with_a_shared_map_says_what_is_wrong_with_its_arguments() {
     assert!(!ok);
     assert!(stderr.contains("device id \"vest/7\""), "{stderr}");
 }
+
+#[test]
+fn the_vest_emulator_runs_on_a_pty_and_says_where() {
+    let (ok, _, stderr) = run(&["vest-emulator"]);
+    assert!(!ok);
+    assert!(stderr.contains("--pty"), "{stderr}");
+    let (ok, stdout, stderr) = run(&["vest-emulator", "--pty", "--seconds", "0.2"]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("vest emulator on /dev/"), "{stdout}");
+    let (ok, _, stderr) = run(&["vest-emulator", "--pty", "--battery-pct", "150"]);
+    assert!(!ok);
+    assert!(stderr.contains("150"), "{stderr}");
+}

@@ -517,7 +517,7 @@ fn closed_loop_walks_through_door_2_to_the_exit_on_cues_alone() {
             keep_trace: true,
             ..SimulateOptions::default()
         },
-        None,
+        Default::default(),
         &mut |_, _| {},
     )
     .expect("runs");

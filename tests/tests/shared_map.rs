@@ -23,7 +23,9 @@ use wayfinder_api::map_tiles::{
 };
 use wayfinder_api::{Building, FusionRule, keys, samples};
 use wayfinder_edge::mapping::global_map::GlobalMap;
-use wayfinder_edge::sim::closed_loop::{MapShare, PoseSource, SimulateOptions, simulate};
+use wayfinder_edge::sim::closed_loop::{
+    Companions, MapShare, PoseSource, SimulateOptions, simulate,
+};
 use wayfinder_edge::sim::scene::LevelScene;
 use wayfinder_edge::sync::link::{LinkConfig, LinkReport, SharedMapLink};
 use wayfinder_server::Store;
@@ -162,7 +164,10 @@ fn walk(building: &Building, link: &mut SharedMapLink) -> (usize, LinkReport, Ob
             pose: PoseSource::Truth,
             ..SimulateOptions::default()
         },
-        Some(link as &mut dyn MapShare),
+        Companions {
+            share: Some(link as &mut dyn MapShare),
+            vest: None,
+        },
         &mut |_, _| {},
     )
     .expect("walk");

@@ -33,6 +33,7 @@ use crate::tum;
 
 pub mod fetch;
 pub mod navigation;
+pub mod vest;
 
 /// The Wayfinder wearable: navigation pipeline, simulator and tools.
 #[derive(Debug, Parser)]
@@ -66,6 +67,8 @@ pub enum Command {
     Demo(DemoArgs),
     /// Download a building's POIs and shared map over Zenoh to a folder.
     Fetch(fetch::FetchArgs),
+    /// A vest emulator on a pseudo-terminal: prints its path and the motor states it receives.
+    VestEmulator(vest::VestEmulatorArgs),
 }
 
 /// Which building, and which level of it.
@@ -284,6 +287,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Replay(a) => navigation::replay(a),
         Command::Demo(a) => demo(a),
         Command::Fetch(a) => fetch::run(a),
+        Command::VestEmulator(a) => vest::run(a),
     }
 }
 

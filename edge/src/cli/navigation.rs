@@ -85,6 +85,35 @@ pub struct SimulateArgs {
     /// Walk time between map uploads, s.
     #[arg(long, default_value_t = 1.0)]
     upload_period_s: f64,
+    /// Send the cues to a haptic vest on this serial port (e.g. /dev/ttyACM0, or a `vest-emulator --pty`); the walk then runs in real time, and while the vest is not connected the walker gets Stop & Scan.
+    #[arg(long)]
+    vest: Option<String>,
+}
+
+/// Cues through a real vest, in real time (`simulate --vest`).
+struct VestOutput {
+    vest: crate::vest::link::Vest,
+    start: std::time::Instant,
+    /// Frames the walker got Stop & Scan because the vest was not connected.
+    withheld: usize,
+}
+
+impl closed_loop::CueOutput for VestOutput {
+    fn deliver(&mut self, t_s: f64, cue: wayfinder_api::Cue) -> wayfinder_api::Cue {
+        // Real time: the vest's timing (ACK within 50 ms) is the wall clock's.
+        let due = self.start + std::time::Duration::from_secs_f64(t_s.max(0.0));
+        if let Some(wait) = due.checked_duration_since(std::time::Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        self.vest.set_cue(cue);
+        if self.vest.state() == crate::vest::link::VestState::Connected {
+            cue
+        } else {
+            // The user feels the link-lost pattern, never Straight.
+            self.withheld += 1;
+            wayfinder_api::Cue::StopScan
+        }
+    }
 }
 
 /// `replay` arguments.
@@ -287,6 +316,11 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         }
         None => None,
     };
+    let mut vest = a.vest.as_deref().map(|path| VestOutput {
+        vest: crate::vest::link::Vest::open(path),
+        start: std::time::Instant::now(),
+        withheld: 0,
+    });
     let mut sim = closed_loop::simulate(
         &building.name,
         building.north_deg,
@@ -294,7 +328,10 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         (&from.name, Vector2::from(from.at)),
         (&to.name, Vector2::from(to.at)),
         &opts,
-        link.as_mut().map(|l| l as &mut dyn closed_loop::MapShare),
+        closed_loop::Companions {
+            share: link.as_mut().map(|l| l as &mut dyn closed_loop::MapShare),
+            vest: vest.as_mut().map(|v| v as &mut dyn closed_loop::CueOutput),
+        },
         &mut |walked, shortest| {
             if let Some(b) = &bar {
                 b.set_position((100.0 * walked / shortest).min(100.0) as u64);
@@ -331,6 +368,20 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         }
         _ => None,
     };
+    if let Some(v) = &vest {
+        let s = v.vest.status();
+        println!(
+            "vest {}: {:?}, {} cues sent, {} acknowledged, {} resends, {} heartbeats, {} openings; the walker got Stop & Scan on {} frames while it was not connected",
+            s.path,
+            s.state,
+            s.cues_sent,
+            s.cues_acked,
+            s.resends,
+            s.heartbeats,
+            s.openings,
+            v.withheld
+        );
+    }
     let r = &sim.report;
     let outcome = if r.arrived {
         "arrived".to_string()

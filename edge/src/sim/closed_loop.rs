@@ -247,8 +247,24 @@ pub trait MapShare {
     fn exchange(&mut self, t_s: f64, nav: &mut Navigator);
 }
 
+/// Where the closed loop's cues go on their way to the walker (issue 7:
+/// a real vest over a serial port). The walker feels what this returns.
+pub trait CueOutput {
+    /// The pipeline's cue at walk time `t_s`; the cue the user gets.
+    fn deliver(&mut self, t_s: f64, cue: Cue) -> Cue;
+}
+
+/// The walk's optional companions.
+#[derive(Default)]
+pub struct Companions<'a> {
+    /// The building's shared map.
+    pub share: Option<&'a mut dyn MapShare>,
+    /// The vest the cues go through.
+    pub vest: Option<&'a mut dyn CueOutput>,
+}
+
 /// Runs one trial from POI `from` to POI `to` on `level`, exchanging the
-/// map with `share` if given.
+/// map and sending the cues through the `companions` given.
 #[allow(clippy::too_many_arguments)]
 pub fn simulate(
     building_name: &str,
@@ -257,9 +273,13 @@ pub fn simulate(
     from: (&str, Vector2<f64>),
     to: (&str, Vector2<f64>),
     opts: &SimulateOptions,
-    mut share: Option<&mut dyn MapShare>,
+    companions: Companions<'_>,
     progress: &mut dyn FnMut(f64, f64),
 ) -> Result<Simulation> {
+    let Companions {
+        mut share,
+        mut vest,
+    } = companions;
     let shortest = scripted_path(level, from.1, to.1)
         .with_context(|| format!("no walkable path from {:?} to {:?}", from.0, to.0))?;
     let shortest_m = shortest.length_m;
@@ -397,7 +417,11 @@ pub fn simulate(
                             e.1 += dt_frame;
                         }
                     }
-                    walker.give_cue(out.cue);
+                    let felt = match vest.as_deref_mut() {
+                        Some(v) => v.deliver(t, out.cue),
+                        None => out.cue,
+                    };
+                    walker.give_cue(felt);
                     if opts.keep_trace {
                         let est = out.pose.translation.vector;
                         trace.push(TraceFrame {
