@@ -642,6 +642,53 @@ mod tests {
     }
 
     #[test]
+    fn shared_floor_makes_plans_cheaper_and_a_shared_wall_blocks_nothing() {
+        use wayfinder_api::map_tiles::{TILE_CELLS, Tile, TileId};
+        let (mut nav, k, pose) = navigator();
+        let (rgb, depth) = blank(&k);
+        nav.set_goal(Vector2::new(15.0, 5.0));
+        let mut t = 0.0;
+        let mut step = |nav: &mut Navigator| {
+            t += 1.0 / 30.0;
+            nav.step(&NavFrame {
+                t_s: t,
+                rgb: &rgb,
+                depth: &depth,
+                depth_scale: 5000.0,
+                gyro_cur_from_prev: None,
+                pose_override: Some(pose),
+            })
+        };
+        let unknown = step(&mut nav).path_cost_m.expect("unknown is passable");
+        // Others walked the whole level: free floor in the shared map.
+        let rule = *nav.global_map().rule();
+        let floor = |tx: u32| {
+            let mut tile = Tile::unknown(TileId { tx, ty: 0 });
+            tile.cells.fill(rule.min);
+            tile
+        };
+        assert!(nav.merge_shared(&floor(0)) > 0 && nav.merge_shared(&floor(1)) > 0);
+        let known = step(&mut nav).path_cost_m.expect("a plan");
+        assert!(
+            known < 0.6 * unknown,
+            "shared floor plans cheaper: {known:.2} vs {unknown:.2} m"
+        );
+        // 10 m, plus the cells under the user: seen by its own footprint,
+        // not yet free, so at the unknown cost.
+        assert!((10.0..11.0).contains(&known), "{known:.2}");
+        // A shared wall across the way (column x = 10 m) is no obstacle
+        // here until seen: the plan goes on, at the unknown cost there.
+        let mut wall = floor(0);
+        for j in 0..TILE_CELLS {
+            wall.cells[j * TILE_CELLS + 200] = rule.max;
+        }
+        nav.merge_shared(&wall);
+        assert!(!nav.global_map().is_obstacle(200, 100));
+        let through = step(&mut nav).path_cost_m.expect("not blocked");
+        assert!(through >= known && through < unknown, "{through:.2}");
+    }
+
+    #[test]
     fn a_camera_that_sees_nothing_never_says_straight() {
         // The pose is known but the depth is empty (a covered or broken
         // camera): the plan goes through unknown cells, and no waypoint is
