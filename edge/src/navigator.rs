@@ -241,9 +241,6 @@ impl Navigator {
     /// numbered `sequence` for the building server (None if there is none,
     /// or if the map's cells are not the shared map's 5 cm).
     pub fn take_map_update(&mut self, sequence: u64) -> Option<MapUpdate> {
-        if !self.gtm.shares_cells() {
-            return None;
-        }
         self.gtm.take_update(sequence)
     }
 

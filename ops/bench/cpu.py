@@ -76,23 +76,22 @@ def main():
     # pid -> [comm, ticks at the start (0 for a process born later), last ticks seen]
     seen = {pid: [c, t, t] for pid, (c, t) in all_ticks().items()}
     child = subprocess.Popen(cmd)
-    while True:
-        pid, status, usage = os.wait4(child.pid, os.WNOHANG)
-        if pid:
-            break
+
+    def sample():
         for p, (c, t) in all_ticks().items():
             e = seen.get(p)
             if e is None or e[0] != c:
                 seen[p] = [c, 0, t]
             else:
                 e[2] = t
+
+    while True:
+        pid, status, usage = os.wait4(child.pid, os.WNOHANG)
+        if pid:
+            break
+        sample()
         time.sleep(SAMPLE_S)
-    for p, (c, t) in all_ticks().items():
-        e = seen.get(p)
-        if e is None or e[0] != c:
-            seen[p] = [c, 0, t]
-        else:
-            e[2] = t
+    sample()
     wall = time.monotonic() - t0
     busy1, irq1 = stat_ticks()
     total = (busy1 - busy0) / HZ

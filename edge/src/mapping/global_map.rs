@@ -109,12 +109,10 @@ impl GlobalMap {
 
     /// Cells with any evidence, own or shared (log-odds other than 0).
     pub fn known_cells(&self) -> usize {
-        let own = self.cells.count(|v| v != 0);
-        let shared_only = (0..self.height())
+        (0..self.height())
             .flat_map(|j| (0..self.width()).map(move |i| (i, j)))
-            .filter(|&(i, j)| self.cells.get(i, j) == 0 && self.prior.get(i, j) != 0)
-            .count();
-        own + shared_only
+            .filter(|&(i, j)| self.cells.get(i, j) != 0 || self.prior.get(i, j) != 0)
+            .count()
     }
 
     /// A cell's shared (prior) value, 0 where the shared map knows nothing.
@@ -146,13 +144,16 @@ impl GlobalMap {
 
     /// Takes a shared tile as the prior (module docs), noting the cells
     /// whose [`planning_state`] changed like an update does (call
-    /// [`clear_changes`] first). Cells outside the level are ignored.
+    /// [`clear_changes`] first). Cells outside the level are ignored, and
+    /// so is the whole tile if the cells are not the shared map's 5 cm.
     /// Returns how many cells' shared value changed.
     ///
     /// [`planning_state`]: GlobalMap::planning_state
     /// [`clear_changes`]: GlobalMap::clear_changes
     pub fn apply_shared(&mut self, tile: &Tile) -> usize {
-        debug_assert!(self.shares_cells(), "apply_shared needs 5 cm cells");
+        if !self.shares_cells() {
+            return 0;
+        }
         let (i0, j0) = (
             tile.id.tx as usize * TILE_CELLS,
             tile.id.ty as usize * TILE_CELLS,
@@ -190,9 +191,10 @@ impl GlobalMap {
     }
 
     /// Hands out the own evidence gathered since the last call as an
-    /// update numbered `sequence` (None if there is none) and resets it.
+    /// update numbered `sequence` (None if there is none, or if the cells
+    /// are not the shared map's 5 cm) and resets it.
     pub fn take_update(&mut self, sequence: u64) -> Option<MapUpdate> {
-        if self.pending_tiles.is_empty() {
+        if self.pending_tiles.is_empty() || !self.shares_cells() {
             return None;
         }
         self.pending_tiles.sort_unstable_by_key(|t| (t.ty, t.tx));
@@ -520,5 +522,12 @@ mod tests {
         assert_eq!(m.log_odds(299, 299), 0);
         assert_eq!(m.apply_shared(&Tile::unknown(TileId { tx: 2, ty: 0 })), 0);
         assert_eq!(m.known_cells(), 44 * 44);
+        // A map of other cells than the shared 5 cm exchanges nothing.
+        let mut coarse = GlobalMap::new(15.0, 15.0, 0.1, rule);
+        assert!(!coarse.shares_cells());
+        coarse.begin_update();
+        coarse.observe(3, 3, rule.hit);
+        assert_eq!(coarse.take_update(1), None);
+        assert_eq!(coarse.apply_shared(&t), 0);
     }
 }

@@ -130,26 +130,6 @@ impl<T: Copy + PartialEq> TiledGrid<T> {
         }
     }
 
-    /// How many cells satisfy `f` (unallocated tiles count as their
-    /// default cells; cells past the grid's edge inside a tile are never
-    /// written, so they keep the default).
-    pub fn count(&self, f: impl Fn(T) -> bool) -> usize {
-        let per_unallocated = if f(self.default) { TILE * TILE } else { 0 };
-        let edge = if f(self.default) {
-            self.tiles.len() * TILE * TILE - self.width * self.height
-        } else {
-            0
-        };
-        self.tiles
-            .iter()
-            .map(|t| match t {
-                Some(cells) => cells.iter().filter(|&&v| f(v)).count(),
-                None => per_unallocated,
-            })
-            .sum::<usize>()
-            - edge
-    }
-
     /// Whether the tile holding (i, j) is allocated.
     pub fn is_allocated(&self, i: usize, j: usize) -> bool {
         i < self.width && j < self.height && self.tiles[self.tile_of(i, j).0].is_some()

@@ -170,9 +170,6 @@ impl SharedMapTarget for GlobalMap {
         self.apply_shared(tile)
     }
     fn take_map_update(&mut self, sequence: u64) -> Option<MapUpdate> {
-        if !self.shares_cells() {
-            return None;
-        }
         self.take_update(sequence)
     }
     fn known_cells(&self) -> usize {
