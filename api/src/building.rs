@@ -62,6 +62,20 @@ pub struct GeoPoint {
     pub lon: f64,
 }
 
+/// Mean Earth radius, m (the haversine's sphere).
+pub const EARTH_RADIUS_M: f64 = 6_371_008.8;
+
+impl GeoPoint {
+    /// Great-circle distance to `other`, m (haversine).
+    pub fn distance_m(self, other: GeoPoint) -> f64 {
+        let (p1, p2) = (self.lat.to_radians(), other.lat.to_radians());
+        let dp = p2 - p1;
+        let dl = (other.lon - self.lon).to_radians();
+        let h = (dp / 2.0).sin().powi(2) + p1.cos() * p2.cos() * (dl / 2.0).sin().powi(2);
+        2.0 * EARTH_RADIUS_M * h.sqrt().min(1.0).asin()
+    }
+}
+
 /// One floor of a building.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

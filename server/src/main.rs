@@ -58,6 +58,16 @@ enum Command {
     /// API tokens
     #[command(subcommand)]
     Token(TokenCommand),
+    /// Publish a building file (wayfinder-building/1 JSON, or a sample:
+    /// office, mobility-course) into the database; a building of the same
+    /// name is replaced, keeping its id. Prints the building's id.
+    Import {
+        /// The file, or a sample's name
+        building: String,
+        /// Keep it off the public catalogue (tokens only)
+        #[arg(long)]
+        private: bool,
+    },
 }
 
 #[derive(Debug, Subcommand)]
@@ -118,13 +128,43 @@ async fn main() -> Result<()> {
             };
             wayfinder_server::run(config, shutdown).await
         }
+        Some(Command::Import { building, private }) => {
+            let doc = read_building(&building)?;
+            let store = open_store(&config.db).await?;
+            let imported = store.import(&doc, &[]).await;
+            let imported = match imported {
+                Ok(i) => i,
+                Err(e) => {
+                    store.close().await;
+                    return Err(anyhow::Error::from(e).context(format!("cannot import {building}")));
+                }
+            };
+            if private {
+                let patch = wayfinder_api::catalog::BuildingPatch {
+                    public: Some(false),
+                    ..Default::default()
+                };
+                store.patch_building(imported.building.id, &patch).await?;
+            }
+            eprintln!(
+                "{} \"{}\" (id {}): {} POIs on {} levels{}",
+                if imported.replaced {
+                    "replaced"
+                } else {
+                    "imported"
+                },
+                imported.building.name,
+                imported.building.id,
+                imported.building.poi_count,
+                imported.building.levels.len(),
+                if private { ", private" } else { "" }
+            );
+            println!("{}", imported.building.id);
+            store.close().await;
+            Ok(())
+        }
         Some(Command::Token(cmd)) => {
-            let store = Store::open(&config.db).await.with_context(|| {
-                format!(
-                    "cannot open the database {}",
-                    wayfinder_server::redact(&config.db)
-                )
-            })?;
+            let store = open_store(&config.db).await?;
             match cmd {
                 TokenCommand::Create {
                     role,
@@ -154,6 +194,29 @@ async fn main() -> Result<()> {
             Ok(())
         }
     }
+}
+
+async fn open_store(db: &str) -> Result<Store> {
+    Store::open(db)
+        .await
+        .with_context(|| format!("cannot open the database {}", wayfinder_server::redact(db)))
+}
+
+/// A building file, or a sample by name.
+fn read_building(arg: &str) -> Result<wayfinder_api::Building> {
+    let path = std::path::Path::new(arg);
+    let text = if path.exists() {
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?
+    } else if let Some((_, text)) = wayfinder_api::samples::ALL.iter().find(|(n, _)| *n == arg) {
+        text.to_string()
+    } else {
+        anyhow::bail!(
+            "{arg}: no such file, and not a sample ({})",
+            wayfinder_api::samples::ALL.map(|(n, _)| n).join(", ")
+        );
+    };
+    wayfinder_api::Building::from_json(&text)
+        .with_context(|| format!("{arg} is not a valid building file"))
 }
 
 /// Ctrl-C or SIGTERM (systemd, containers).

@@ -11,8 +11,7 @@ use wayfinder_api::{Building, BuildingError};
 
 use super::{Store, StoreError, contains_pattern, name_key, now_ms};
 
-/// Mean Earth radius, m (IUGG).
-pub const EARTH_RADIUS_M: f64 = 6_371_008.8;
+pub use wayfinder_api::building::EARTH_RADIUS_M;
 
 /// Metres per degree of latitude on that sphere.
 const M_PER_DEG_LAT: f64 = EARTH_RADIUS_M * std::f64::consts::PI / 180.0;
@@ -45,11 +44,7 @@ pub struct Imported {
 
 /// Great-circle distance between two positions, m.
 pub fn distance_m(a: GeoPoint, b: GeoPoint) -> f64 {
-    let (p1, p2) = (a.lat.to_radians(), b.lat.to_radians());
-    let dp = p2 - p1;
-    let dl = (b.lon - a.lon).to_radians();
-    let h = (dp / 2.0).sin().powi(2) + p1.cos() * p2.cos() * (dl / 2.0).sin().powi(2);
-    2.0 * EARTH_RADIUS_M * h.sqrt().min(1.0).asin()
+    a.distance_m(b)
 }
 
 const BUILDING_COLUMNS: &str = "b.id, b.name, b.address, b.lat, b.lon, b.north_deg, b.public, \
