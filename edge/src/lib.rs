@@ -28,6 +28,7 @@ pub mod cli;
 pub mod evaluation;
 pub mod guidance;
 pub mod initialisation;
+pub mod live;
 pub mod mapping;
 pub mod navigator;
 pub mod odometry;

@@ -24,7 +24,7 @@ use crate::mapping::chamfer::ChamferMap;
 use crate::mapping::global_map::GlobalMap;
 use crate::mapping::traversability::{TraversabilityConfig, TraversabilityMap};
 use crate::mapping::voxel_map::{VoxelConfig, VoxelMap};
-use crate::odometry::{OdometryConfig, TrackingState, VisualOdometry};
+use crate::odometry::{Health, OdometryConfig, TrackingState, VisualOdometry};
 use crate::planning::dstar_lite::DStarLite;
 use crate::planning::waypoint::{MapView, Selection, Waypoint, WaypointConfig, WaypointSelector};
 use crate::planning::weights::{PlanningWeights, WeightConfig};
@@ -128,6 +128,8 @@ pub struct NavOutput {
     pub pose: Isometry3<f64>,
     /// The odometry's verdict.
     pub tracking: TrackingState,
+    /// The odometry's health on this frame (inliers, reprojection error).
+    pub health: Health,
     /// The current waypoint.
     pub waypoint: Option<Waypoint>,
     /// Whether the waypoint changed this frame.
@@ -282,6 +284,7 @@ impl Navigator {
             stop: None,
             pose,
             tracking,
+            health: vo.health,
             waypoint: None,
             new_waypoint: false,
             path_cost_m: None,

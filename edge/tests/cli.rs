@@ -381,6 +381,80 @@ fn navigation_pipeline_allocates_nothing_per_frame_after_warm_up() {
 }
 
 #[test]
+fn the_live_loop_allocates_nothing_per_frame_after_warm_up() {
+    // The pipeline, the cue output (real time, through a vest on a pty)
+    // and the phone's observer, frame by frame as a `Source` runs them.
+    use wayfinder_edge::live::catalogue::Catalogue;
+    use wayfinder_edge::live::cues::LiveCues;
+    use wayfinder_edge::live::engine::{Wearable, WearableConfig};
+    use wayfinder_edge::live::source::SimSource;
+    use wayfinder_edge::navigator::{NavFrame, Navigator, NavigatorConfig};
+    use wayfinder_edge::sim::closed_loop::{CueOutput, WalkFrame, WalkObserver};
+    let (k, building, poses, frames) = slow_office_walk(40, 4);
+    let level = LevelScene::new(&building.levels[0]);
+    let goal = building.find_poi("Kitchen").expect("poi").at;
+    let mut nav = Navigator::new(NavigatorConfig::default(), k, level.size_m, poses[0]);
+    nav.set_goal(nalgebra::Vector2::from(goal));
+    let wearable = Wearable::start(
+        Box::new(SimSource::new(
+            building.clone(),
+            "office",
+            1,
+            Default::default(),
+        )),
+        WearableConfig {
+            catalogue: Catalogue::local(&building),
+            vest: None,
+            device_id: "alloc".into(),
+            speed: 1e6,
+            out: None,
+            share_map: false,
+        },
+    );
+    let emulator =
+        wayfinder_edge::vest::emulator::VestEmulator::start(Box::new(|_| {})).expect("pty");
+    let vest = std::sync::Arc::new(wayfinder_edge::vest::link::Vest::open(emulator.path()));
+    let mut cues = LiveCues::new(Some(vest), 1e6);
+    let mut observer = wearable.observer("Kitchen");
+    let mut t = 0.0;
+    let mut step = |nav: &mut Navigator, f: &RgbdFrame, pose| {
+        t += 1.0 / 30.0;
+        let out = nav.step(&NavFrame {
+            t_s: t,
+            rgb: &f.rgb,
+            depth: &f.depth,
+            depth_scale: 5000.0,
+            gyro_cur_from_prev: None,
+            pose_override: Some(pose),
+        });
+        let felt = cues.deliver(t, out.cue);
+        let frame = WalkFrame {
+            t_s: t,
+            out: &out,
+            felt,
+            walked_m: 0.0,
+            shortest_m: 1.0,
+        };
+        assert!(observer.frame(&frame).is_continue());
+        out.path_cost_m.is_some() as usize
+    };
+    for (f, p) in frames.iter().zip(&poses) {
+        step(&mut nav, f, *p);
+    }
+    let before = allocations();
+    let mut planned = 0;
+    for (f, p) in frames.iter().zip(&poses) {
+        planned += step(&mut nav, f, *p);
+    }
+    assert_eq!(allocations() - before, 0, "allocations over 40 live frames");
+    assert_eq!(planned, 40);
+    assert!(
+        wearable.status().tracking.is_some(),
+        "the observer updated the status"
+    );
+}
+
+#[test]
 fn plan_prints_the_d_star_lite_path_of_an_ascii_grid() {
     let dir = tempfile::tempdir().expect("tempdir");
     let grid = dir.path().join("grid.txt");

@@ -17,117 +17,18 @@
 use std::time::{Duration, Instant};
 
 use nalgebra::Vector2;
-use tokio::runtime::Runtime;
 use wayfinder_api::map_tiles::{
     MAX_UPDATE_BYTES, MapAck, MapUpdate, TILE_AREA, Tile, TileDelta, TileId,
 };
-use wayfinder_api::{Building, FusionRule, keys, samples};
+use wayfinder_api::{Building, FusionRule, keys};
 use wayfinder_edge::mapping::global_map::GlobalMap;
 use wayfinder_edge::sim::closed_loop::{
     Companions, MapShare, PoseSource, SimulateOptions, simulate,
 };
 use wayfinder_edge::sim::scene::LevelScene;
 use wayfinder_edge::sync::link::{LinkConfig, LinkReport, SharedMapLink};
-use wayfinder_server::Store;
-use wayfinder_server::sync::{Sync, SyncConfig};
-
-/// A building server on loopback.
-struct Site {
-    rt: Runtime,
-    store: Store,
-    server: Option<Sync>,
-    building_id: i64,
-    endpoints: Vec<String>,
-}
-
-impl Site {
-    /// A server (Zenoh router on a free port, or `cfg`) holding `building`.
-    fn new(building: &Building, cfg: Option<SyncConfig>) -> Site {
-        Site::seeded(building, cfg, &[])
-    }
-
-    /// [`Site::new`] with `seed` fused into level 0 before it serves.
-    fn seeded(building: &Building, cfg: Option<SyncConfig>, seed: &[MapUpdate]) -> Site {
-        let rt = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(2)
-            .enable_all()
-            .build()
-            .expect("runtime");
-        let (store, building_id) = rt.block_on(async {
-            let store = Store::open("sqlite::memory:").await.expect("store");
-            let id = store
-                .import(building, &[])
-                .await
-                .expect("import")
-                .building
-                .id;
-            for update in seed {
-                store
-                    .merge_map_update(id, 0, None, update, &FusionRule::default())
-                    .await
-                    .expect("seed");
-            }
-            (store, id)
-        });
-        let cfg = cfg.unwrap_or(SyncConfig {
-            listen: vec!["tcp/127.0.0.1:0".into()],
-            ..SyncConfig::default()
-        });
-        let server = rt
-            .block_on(Sync::start(
-                store.clone(),
-                &cfg,
-                tokio::sync::broadcast::channel(256).0,
-            ))
-            .expect("server");
-        let endpoints = if cfg.connect.is_empty() {
-            rt.block_on(server.locators())
-        } else {
-            cfg.connect.clone()
-        };
-        Site {
-            rt,
-            store,
-            server: Some(server),
-            building_id,
-            endpoints,
-        }
-    }
-
-    fn link(&self, device: &str, cache: &std::path::Path, level: i32) -> SharedMapLink {
-        let mut cfg = LinkConfig::new(self.endpoints.clone(), self.building_id, level, device);
-        cfg.cache_root = Some(cache.to_path_buf());
-        cfg.upload_period_s = 0.0;
-        cfg.resend_after = Duration::from_millis(500);
-        SharedMapLink::open(cfg).expect("link")
-    }
-
-    /// The server's fused level, row-major.
-    fn grid(&self, level: i32) -> Vec<i16> {
-        self.rt
-            .block_on(self.store.level_grid(self.building_id, level))
-            .expect("grid")
-            .cells
-    }
-
-    fn version(&self, level: i32) -> i64 {
-        self.rt
-            .block_on(self.store.map_version(self.building_id, level))
-            .expect("version")
-    }
-}
-
-impl Drop for Site {
-    fn drop(&mut self) {
-        if let Some(s) = self.server.take() {
-            let _ = self.rt.block_on(s.close());
-        }
-    }
-}
-
-fn sample(name: &str) -> Building {
-    samples::load(name).expect("sample").expect("valid")
-}
+use wayfinder_server::sync::SyncConfig;
+use wayfinder_tests::{Site, sample};
 
 /// Polls `check` (every 2 ms) until it holds or `limit` passes.
 fn eventually(limit: Duration, mut check: impl FnMut() -> bool) -> bool {
@@ -167,6 +68,7 @@ fn walk(building: &Building, link: &mut SharedMapLink) -> (usize, LinkReport, Ob
         Companions {
             share: Some(link as &mut dyn MapShare),
             vest: None,
+            observer: None,
         },
         &mut |_, _| {},
     )

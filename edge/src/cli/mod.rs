@@ -21,17 +21,17 @@ use wayfinder_api::building::Building;
 use wayfinder_api::samples;
 
 use crate::camera::{Intrinsics, Mount, world_from_camera};
-use crate::sim::ground_truth::{self, BODY_BAND_M, BODY_RADIUS_M, OccupancyGrid};
+use crate::sim::ground_truth::BODY_BAND_M;
 use crate::sim::imu::ImuParams;
-use crate::sim::plan_view::PlanView;
 use crate::sim::recording::{self, Progress, RecordOptions};
 use crate::sim::render::{RenderSettings, Renderer, RgbdFrame};
-use crate::sim::scene::{LevelScene, Scene};
+use crate::sim::scene::LevelScene;
 use crate::sim::walker::WalkerParams;
 use crate::stats::{Quantiles, quantile_sorted};
 use crate::tum;
 
 pub mod fetch;
+pub mod live;
 pub mod navigation;
 pub mod vest;
 
@@ -63,8 +63,10 @@ pub enum Command {
     Simulate(navigation::SimulateArgs),
     /// The navigation pipeline over a recorded sequence (no walker): map picture and report.
     Replay(navigation::ReplayArgs),
-    /// Show what Wayfinder does, with no setup: writes pictures and a recording.
-    Demo(DemoArgs),
+    /// Show the whole system on this machine, no setup: server, wearable, a walk from Room 101C to the printer room.
+    Demo(live::DemoArgs),
+    /// The live wearable: frames from a source, navigation asked for by the phone API, cues to the vest.
+    Run(live::RunArgs),
     /// Download a building's POIs and shared map over Zenoh to a folder.
     Fetch(fetch::FetchArgs),
     /// A vest emulator on a pseudo-terminal: prints its path and the motor states it receives.
@@ -266,14 +268,6 @@ pub struct EvaluateArgs {
     json: bool,
 }
 
-/// `demo` arguments.
-#[derive(Debug, Args)]
-pub struct DemoArgs {
-    /// Output folder.
-    #[arg(long, default_value = "wayfinder-out/demo")]
-    out: PathBuf,
-}
-
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
@@ -285,7 +279,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Plan(a) => navigation::plan(a),
         Command::Simulate(a) => navigation::simulate(a),
         Command::Replay(a) => navigation::replay(a),
-        Command::Demo(a) => demo(a),
+        Command::Demo(a) => live::demo(a),
+        Command::Run(a) => live::run(a),
         Command::Fetch(a) => fetch::run(a),
         Command::VestEmulator(a) => vest::run(a),
     }
@@ -313,7 +308,7 @@ pub fn load_building(arg: &str) -> Result<Building> {
 }
 
 /// The scene of the chosen level.
-pub(crate) fn level_scene(building: &Building, level: Option<i32>) -> Result<LevelScene> {
+pub fn level_scene(building: &Building, level: Option<i32>) -> Result<LevelScene> {
     let chosen = match level {
         Some(l) => building.level(l).with_context(|| {
             let known: Vec<String> = building
@@ -434,11 +429,6 @@ fn progress_bar(len: u64, what: &str) -> ProgressBar {
     bar
 }
 
-struct Walk {
-    summary: recording::RecordSummary,
-    path: ground_truth::FreePath,
-}
-
 fn record_between(
     building: &Building,
     level: &LevelScene,
@@ -446,7 +436,7 @@ fn record_between(
     to: &str,
     out: &Path,
     opts: &RecordOptions,
-) -> Result<Walk> {
+) -> Result<recording::RecordSummary> {
     let (a, b) = (
         navigation::find_poi(building, from, "--from")?,
         navigation::find_poi(building, to, "--to")?,
@@ -481,7 +471,7 @@ fn record_between(
         },
     )?;
     bar.finish_and_clear();
-    Ok(Walk { summary, path })
+    Ok(summary)
 }
 
 fn record(a: RecordArgs) -> Result<()> {
@@ -520,8 +510,7 @@ fn record(a: RecordArgs) -> Result<()> {
         },
         ..RecordOptions::default()
     };
-    let walk = record_between(&building, &level, &a.from, &a.to, &a.out, &opts)?;
-    let s = &walk.summary;
+    let s = &record_between(&building, &level, &a.from, &a.to, &a.out, &opts)?;
     println!(
         "recorded {} frames ({:.1} s, {:.1} m walked, path {:.1} m, {} collisions) to {}",
         s.frames,
@@ -802,182 +791,6 @@ fn bench(a: BenchArgs) -> Result<()> {
         q(0.9),
         q(0.99),
         q(1.0)
-    );
-    Ok(())
-}
-
-/// A depth image for people: near bright, far dark, no data black.
-fn depth_picture(frame: &RgbdFrame) -> image::RgbImage {
-    image::RgbImage::from_fn(frame.width, frame.height, |u, v| {
-        match frame.depth_m(u, v) {
-            None => image::Rgb([0, 0, 0]),
-            Some(z) => {
-                let s = ((4.5 - z) / 4.1).clamp(0.0, 1.0);
-                image::Rgb([
-                    (60.0 + 195.0 * s) as u8,
-                    (40.0 + 160.0 * s * s) as u8,
-                    (120.0 * (1.0 - s) + 30.0) as u8,
-                ])
-            }
-        }
-    })
-}
-
-fn demo(a: DemoArgs) -> Result<()> {
-    let out = &a.out;
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let building = load_building("office")?;
-    let scene = Scene::new(&building);
-    let level = &scene.levels[0];
-    println!(
-        "Wayfinder demo: {} ({}), level {} of {} x {} m",
-        building.name,
-        building.address.as_deref().unwrap_or(""),
-        level.level,
-        level.size_m[0],
-        level.size_m[1]
-    );
-    println!(
-        "  {} walls and clutter boxes, {} points of interest",
-        level.solids.len(),
-        building.pois.len()
-    );
-
-    // Three views a blindfolded user's glasses would see.
-    let k = Intrinsics::simulated_fr1();
-    let mut renderer = Renderer::new(level, k);
-    let mut frame = RgbdFrame::new(&k);
-    let mount = Mount::default();
-    let views = [
-        ("Room 101C", "Printer room"),
-        ("Kitchen", "Restroom"),
-        ("Printer room", "Exit"),
-    ];
-    for (i, (at, toward)) in views.iter().enumerate() {
-        let (Some(p), Some(q)) = (building.find_poi(at), building.find_poi(toward)) else {
-            continue;
-        };
-        let path = ground_truth::shortest_free_path(
-            level,
-            Vector2::from(p.at),
-            Vector2::from(q.at),
-            BODY_RADIUS_M,
-        )?;
-        let pose = world_from_camera(
-            Vector3::new(p.at[0], p.at[1], mount.height_m),
-            recording::initial_heading(&path.points),
-            mount.pitch_down_rad,
-            0.0,
-        );
-        let t = Instant::now();
-        renderer.render_into(
-            &pose,
-            &RenderSettings {
-                seed: 1,
-                frame: i as u64,
-                noisy: true,
-            },
-            &mut frame,
-        );
-        let ms = t.elapsed().as_secs_f64() * 1e3;
-        let prefix = format!("view{}-", i + 1);
-        write_frame(out, &prefix, &frame)?;
-        depth_picture(&frame).save(out.join(format!("{prefix}depth-colour.png")))?;
-        println!(
-            "  view {}: at {at}, facing {toward}: {prefix}rgb.png, {prefix}depth.png ({ms:.1} ms, depth on {:.0} % of pixels)",
-            i + 1,
-            100.0 * frame.depth_coverage()
-        );
-    }
-
-    // The reference map and a recorded walk.
-    let grid = OccupancyGrid::of_level(level, 0.05, BODY_BAND_M);
-    grid.to_image().save(out.join("ground-truth-grid.png"))?;
-    let rec_dir = out.join("walk-101C-to-printer");
-    let opts = RecordOptions::default();
-    let walk = record_between(
-        &building,
-        level,
-        "Room 101C",
-        "Printer room",
-        &rec_dir,
-        &opts,
-    )?;
-    // The wearable's own estimate: initialise on the floor, gravity and
-    // north at Room 101C, then visual odometry with the gyroscope prior.
-    let ground_truth = tum::read_trajectory(&rec_dir.join("groundtruth.txt"))?;
-    let seq = tum::Sequence::open(&rec_dir)?;
-    let start = Vector2::from(
-        building
-            .find_poi("Room 101C")
-            .context("sample office has Room 101C")?
-            .at,
-    );
-    let (init, _) = initialise_sequence(&seq, &k, 5000.0, building.north_deg, start)?;
-    let mut vo =
-        crate::odometry::VisualOdometry::new(crate::odometry::OdometryConfig::default(), k);
-    vo.reset(init.world_from_camera);
-    let bar = progress_bar(seq.frames.len() as u64, "odometry");
-    let run = crate::replay::odometry(&seq, &k, 5000.0, &mut vo, true, &mut |_, _| bar.inc(1))?;
-    bar.finish_and_clear();
-    let mut est = String::new();
-    for (t, p) in &run.poses {
-        tum::push_pose_line(&mut est, *t, p);
-    }
-    std::fs::write(out.join("odometry.txt"), est)?;
-    let ate = crate::evaluation::absolute_trajectory_error(&ground_truth, &run.poses)
-        .context("trajectories overlap")?;
-    let end_error = (ground_truth.last().context("poses")?.1.translation.vector
-        - run.poses.last().context("poses")?.1.translation.vector)
-        .xy()
-        .norm();
-    let Quantiles {
-        median: median_ms,
-        p99: p99_ms,
-    } = Quantiles::of(&run.totals);
-
-    let mut plan = PlanView::new(level, 0.05);
-    let walked: Vec<Vector2<f64>> = ground_truth
-        .iter()
-        .map(|(_, p)| p.translation.vector.xy())
-        .collect();
-    let estimated: Vec<Vector2<f64>> = run
-        .poses
-        .iter()
-        .map(|(_, p)| p.translation.vector.xy())
-        .collect();
-    plan.polyline(&walk.path.points, [60, 120, 255]);
-    plan.polyline(&walked, [0, 160, 60]);
-    plan.polyline(&estimated, [220, 0, 0]);
-    for p in building.pois.iter().filter(|p| p.level == level.level) {
-        plan.dot(Vector2::from(p.at), 0.15, [230, 120, 0]);
-    }
-    plan.image.save(out.join("plan.png"))?;
-    let s = &walk.summary;
-    println!(
-        "  walk Room 101C -> Printer room: {} frames, {:.1} m in {:.1} s, {} collisions, render {:.1} ms/frame median",
-        s.frames, s.distance_m, s.duration_s, s.collisions, s.render_ms_median
-    );
-    println!(
-        "  recording (TUM RGB-D layout, with IMU and ground truth): {}",
-        rec_dir.display()
-    );
-    println!(
-        "  odometry (initialised at Room 101C: camera {:.2} m above the floor): {} frames, {} lost; ATE {:.3} m after alignment, \
-         {:.2} m from the true end point in the building frame; {median_ms:.1} ms/frame median, {p99_ms:.1} ms p99: {}",
-        init.height_m,
-        run.poses.len(),
-        run.lost,
-        ate.rmse_m,
-        end_error,
-        out.join("odometry.txt").display()
-    );
-    println!(
-        "  pictures: {}/plan.png (walls black, clutter red, overhangs purple, path blue, walked green, odometry red), ground-truth-grid.png, view*-rgb.png",
-        out.display()
-    );
-    println!(
-        "Still to come: mapping, planning and haptic guidance (issue 4), the server (5, 6), the vest and phone (7)."
     );
     Ok(())
 }

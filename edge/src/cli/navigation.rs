@@ -85,33 +85,42 @@ pub struct SimulateArgs {
     /// Walk time between map uploads, s.
     #[arg(long, default_value_t = 1.0)]
     upload_period_s: f64,
+    /// Faults to inject.
+    #[command(flatten)]
+    faults: FaultArgs,
     /// Send the cues to a haptic vest on this serial port (e.g. /dev/ttyACM0, or a `vest-emulator --pty`); the walk then runs in real time, and while the vest is not connected the walker gets Stop & Scan.
     #[arg(long)]
     vest: Option<String>,
 }
 
-/// Cues through a real vest, in real time (`simulate --vest`).
-struct VestOutput {
-    vest: crate::vest::link::Vest,
-    start: std::time::Instant,
-    /// Frames the walker got Stop & Scan because the vest was not connected.
-    withheld: usize,
+/// Faults between the camera and the pipeline (`simulate`, `run`).
+#[derive(Debug, Clone, Args)]
+pub struct FaultArgs {
+    /// Fault: drop this fraction of camera frames before the pipeline (0 to 1).
+    #[arg(long, default_value_t = 0.0, value_parser = fraction)]
+    drop_frames: f64,
+    /// Fault: deliver this fraction of frames late (0 to 1), by --late-ms.
+    #[arg(long, default_value_t = 0.0, value_parser = fraction)]
+    late_frames: f64,
+    /// How late a late frame is, ms.
+    #[arg(long, default_value_t = 200.0)]
+    late_ms: f64,
+    /// Fault: motion-blur the frames from this many seconds after the first frame, for --blur-s.
+    #[arg(long)]
+    blur_at: Option<f64>,
+    /// Length of the blurred burst, s.
+    #[arg(long, default_value_t = 1.0)]
+    blur_s: f64,
 }
 
-impl closed_loop::CueOutput for VestOutput {
-    fn deliver(&mut self, t_s: f64, cue: wayfinder_api::Cue) -> wayfinder_api::Cue {
-        // Real time: the vest's timing (ACK within 50 ms) is the wall clock's.
-        let due = self.start + std::time::Duration::from_secs_f64(t_s.max(0.0));
-        if let Some(wait) = due.checked_duration_since(std::time::Instant::now()) {
-            std::thread::sleep(wait);
-        }
-        self.vest.set_cue(cue);
-        if self.vest.state() == crate::vest::link::VestState::Connected {
-            cue
-        } else {
-            // The user feels the link-lost pattern, never Straight.
-            self.withheld += 1;
-            wayfinder_api::Cue::StopScan
+impl FaultArgs {
+    /// The faults.
+    pub fn faults(&self) -> closed_loop::Faults {
+        closed_loop::Faults {
+            drop_fraction: self.drop_frames,
+            late_fraction: self.late_frames,
+            late_s: self.late_ms / 1e3,
+            blur: self.blur_at.map(|at| (at, self.blur_s)),
         }
     }
 }
@@ -248,6 +257,14 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
     Ok(())
 }
 
+/// A fraction in [0, 1].
+fn fraction(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
+        _ => Err(format!("\"{text}\" is not a fraction between 0 and 1")),
+    }
+}
+
 /// `plan --grid FILE`: prints `{"cost": ..., "path": [[x, y], ...]}`.
 pub fn plan(a: PlanArgs) -> Result<()> {
     let text = std::fs::read_to_string(&a.grid)
@@ -295,6 +312,7 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
             GuideArg::Cane => Guide::Cane,
         },
         keep_trace: a.map.is_some() || a.report.is_some(),
+        faults: a.faults.faults(),
         ..SimulateOptions::default()
     };
     let bar = (!a.quiet).then(|| {
@@ -316,10 +334,13 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         }
         None => None,
     };
-    let mut vest = a.vest.as_deref().map(|path| VestOutput {
-        vest: crate::vest::link::Vest::open(path),
-        start: std::time::Instant::now(),
-        withheld: 0,
+    // Through a vest the walk runs in real time (its timing is the wall
+    // clock's: ACK within 50 ms).
+    let mut vest = a.vest.as_deref().map(|path| {
+        crate::live::cues::LiveCues::new(
+            Some(std::sync::Arc::new(crate::vest::link::Vest::open(path))),
+            1.0,
+        )
     });
     let mut sim = closed_loop::simulate(
         &building.name,
@@ -331,6 +352,7 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         closed_loop::Companions {
             share: link.as_mut().map(|l| l as &mut dyn closed_loop::MapShare),
             vest: vest.as_mut().map(|v| v as &mut dyn closed_loop::CueOutput),
+            observer: None,
         },
         &mut |walked, shortest| {
             if let Some(b) = &bar {
@@ -368,8 +390,10 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         }
         _ => None,
     };
-    if let Some(v) = &vest {
-        let s = v.vest.status();
+    if let Some(v) = &vest
+        && let Some(link) = v.vest()
+    {
+        let s = link.status();
         println!(
             "vest {}: {:?}, {} cues sent, {} acknowledged, {} resends, {} heartbeats, {} openings; the walker got Stop & Scan on {} frames while it was not connected",
             s.path,
@@ -395,7 +419,7 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
     };
     println!(
         "{} -> {} ({}, {:?} pose, seed {}): {}; {} collisions, {:.1} s, {:.1} m walked (shortest {:.1} m, x{:.2}), {:.2} m/s, \
-         min clearance {:.2} m, {} cue changes ({:.1}/min), Stop & Scan {:.1} s; {} frames, {} lost, pipeline {:.2} ms median / {:.2} ms p99 \
+         min clearance {:.2} m, {} cue changes ({:.1}/min), Stop & Scan {:.1} s, Straight toward an obstacle on {} frames; {} frames, {} lost{}, pipeline {:.2} ms median / {:.2} ms p99 \
          (mapping+planning+cue {:.2} ms); map: {:.1} % of obstacle cells found, {:.2} % of free cells marked occupied",
         r.from,
         r.to,
@@ -416,8 +440,17 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         r.cue_changes,
         r.cue_changes_per_min,
         r.stop_scan_s,
+        r.straight_toward_obstacle,
         r.frames,
         r.lost_frames,
+        if r.faults.any() {
+            format!(
+                " (faults: {} dropped, {} late, {} blurred)",
+                r.dropped_frames, r.late_frames, r.blurred_frames
+            )
+        } else {
+            String::new()
+        },
         r.frame_ms.median,
         r.frame_ms.p99,
         r.mapping_planning_cue_ms.median,

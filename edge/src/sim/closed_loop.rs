@@ -12,6 +12,8 @@
 //! Timing: the body runs at [`TICK_HZ`], the camera and pipeline at
 //! [`CAMERA_HZ`]; the pipeline's time per frame excludes rendering.
 
+use std::ops::ControlFlow;
+
 use anyhow::{Context, Result, bail};
 use nalgebra::{Vector2, Vector3};
 use serde::Serialize;
@@ -75,7 +77,38 @@ pub struct SimulateOptions {
     /// Keep every frame's record (for the map picture and the report's
     /// trajectory).
     pub keep_trace: bool,
+    /// Faults injected between the camera and the pipeline.
+    pub faults: Faults,
 }
+
+/// Faults between the camera and the pipeline (issue 7: what a real
+/// wearable meets). Drawn from the run's seed, so a run is repeatable.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Faults {
+    /// Fraction of camera frames that never reach the pipeline (USB
+    /// hiccups); the walker keeps the cue it has.
+    pub drop_fraction: f64,
+    /// Fraction of frames that reach the pipeline late; their cue reaches
+    /// the walker [`Faults::late_s`] later, and the frames behind them wait
+    /// (frames are processed in order).
+    pub late_fraction: f64,
+    /// How late a late frame is, s.
+    pub late_s: f64,
+    /// A burst of motion-blurred frames (a fast head shake): start, s after
+    /// the first frame, and duration, s.
+    pub blur: Option<(f64, f64)>,
+}
+
+impl Faults {
+    /// Whether any fault is set.
+    pub fn any(&self) -> bool {
+        self.drop_fraction > 0.0 || self.late_fraction > 0.0 || self.blur.is_some()
+    }
+}
+
+/// Width of the motion blur of [`Faults::blur`], pixels (a 300 deg/s head
+/// turn during a 33 ms exposure smears about 90 px at fr1's focal length; a 61 px box is a milder one).
+pub const BLUR_PX: usize = 61;
 
 impl Default for SimulateOptions {
     fn default() -> Self {
@@ -88,6 +121,7 @@ impl Default for SimulateOptions {
             imu: ImuParams::default(),
             navigator: NavigatorConfig::default(),
             keep_trace: true,
+            faults: Faults::default(),
         }
     }
 }
@@ -173,6 +207,25 @@ pub struct SimulationReport {
     pub frames: usize,
     /// Frames the odometry lost.
     pub lost_frames: usize,
+    /// Camera frames the faults dropped before the pipeline.
+    pub dropped_frames: usize,
+    /// Frames the faults delivered late.
+    pub late_frames: usize,
+    /// Frames the faults blurred.
+    pub blurred_frames: usize,
+    /// Frames on which the walker felt Straight while a real obstacle
+    /// (ground truth, floor to 1.8 m) stood within the proximity distance
+    /// ahead of the body: the one thing guidance must never do.
+    pub straight_toward_obstacle: usize,
+    /// Frames on which the walker had been given Straight while the system
+    /// was unsure (the cue's frame lost tracking, or no fresh cue for
+    /// [`FRAME_TIMEOUT_S`]): must be 0 whatever the faults.
+    pub straight_while_unsure: usize,
+    /// Times the watchdog gave Stop & Scan because no fresh cue came for
+    /// [`FRAME_TIMEOUT_S`].
+    pub watchdog_stops: usize,
+    /// Faults injected.
+    pub faults: Faults,
     /// Pipeline time per frame (rendering excluded), ms.
     pub frame_ms: Quantiles,
     /// Mapping + planning + cue per frame (odometry excluded), ms.
@@ -254,6 +307,34 @@ pub trait CueOutput {
     fn deliver(&mut self, t_s: f64, cue: Cue) -> Cue;
 }
 
+/// One processed frame, as the wearable's user interface sees it.
+#[derive(Debug, Clone, Copy)]
+pub struct WalkFrame<'a> {
+    /// Walk time, s.
+    pub t_s: f64,
+    /// The pipeline's output.
+    pub out: &'a NavOutput,
+    /// The cue the user felt (through the vest, if any).
+    pub felt: Cue,
+    /// Distance walked, m (ground truth: for progress lines only).
+    pub walked_m: f64,
+    /// The shortest free path, m (ground truth: for progress lines only).
+    pub shortest_m: f64,
+}
+
+/// Watches a walk frame by frame (the live wearable's status and spoken
+/// messages, `run` and `demo`) and may end it.
+pub trait WalkObserver {
+    /// The system could not initialise at walk time `t_s` and asked the
+    /// user to look around; `why` says what it lacked.
+    fn initialising(&mut self, t_s: f64, why: &str) -> ControlFlow<()> {
+        let _ = (t_s, why);
+        ControlFlow::Continue(())
+    }
+    /// After each processed frame. `Break` ends the walk ("stopped").
+    fn frame(&mut self, frame: &WalkFrame<'_>) -> ControlFlow<()>;
+}
+
 /// The walk's optional companions.
 #[derive(Default)]
 pub struct Companions<'a> {
@@ -261,6 +342,8 @@ pub struct Companions<'a> {
     pub share: Option<&'a mut dyn MapShare>,
     /// The vest the cues go through.
     pub vest: Option<&'a mut dyn CueOutput>,
+    /// Who watches the walk.
+    pub observer: Option<&'a mut dyn WalkObserver>,
 }
 
 /// Runs one trial from POI `from` to POI `to` on `level`, exchanging the
@@ -279,6 +362,7 @@ pub fn simulate(
     let Companions {
         mut share,
         mut vest,
+        mut observer,
     } = companions;
     let shortest = scripted_path(level, from.1, to.1)
         .with_context(|| format!("no walkable path from {:?} to {:?}", from.0, to.0))?;
@@ -303,6 +387,7 @@ pub fn simulate(
     let mut gyro: Vec<(f64, Vector3<f64>)> = Vec::with_capacity(4096);
     let mut nav: Option<Navigator> = None;
     let mut frames = 0usize;
+    let mut camera_frames = 0usize;
     let mut lost = 0usize;
     let mut times: Vec<NavTimes> = Vec::new();
     let mut expansions = Vec::new();
@@ -312,7 +397,6 @@ pub fn simulate(
     let mut stop_s = 0.0;
     let mut stop_by: Vec<(StopReason, f64)> = StopReason::ALL.iter().map(|&r| (r, 0.0)).collect();
     let mut min_clearance = f64::INFINITY;
-    let mut last_frame_t = 0.0;
     let mut started_t: Option<f64> = None;
     let mut last_out: Option<NavOutput> = None;
     let mut ended = String::from("time limit");
@@ -320,6 +404,28 @@ pub fn simulate(
     let mut cane = CaneWalker::new(to.1);
     let mut init_attempts = 0;
     let mut prior_known_cells = None;
+    let faults = opts.faults;
+    let mut fault_rng = splitmix(opts.seed ^ 0xFA17);
+    let mut fault_draw = move || {
+        fault_rng = splitmix(fault_rng);
+        fault_rng as f64 / u64::MAX as f64
+    };
+    let (mut dropped, mut late, mut blurred, mut straight_toward) =
+        (0usize, 0usize, 0usize, 0usize);
+    let mut straight_unsure = 0usize;
+    // Whether the frame of the cue the walker has now lost tracking.
+    let mut delivered_lost = false;
+    // The cue last given to the walker.
+    let mut given = Cue::StopScan;
+    // Cues on their way to the walker: (due, frame time, cue), in order.
+    let mut in_flight: std::collections::VecDeque<(f64, f64, Cue, bool)> =
+        std::collections::VecDeque::new();
+    let mut last_cue_t = f64::INFINITY;
+    let mut watchdog_stops = 0usize;
+    let mut blur_row = Vec::new();
+    let mut last_processed_t = 0.0;
+    let body_r = opts.walker.body_radius_m;
+    let reach_m = body_r + opts.navigator.proximity_m;
 
     for tick in 0..max_ticks {
         let t = tick as f64 * dt;
@@ -339,11 +445,12 @@ pub fn simulate(
                 started_t.get_or_insert(t);
                 frames += 1;
             } else {
+                camera_frames += 1;
                 renderer.render_into(
                     &pose,
                     &RenderSettings {
                         seed: opts.seed,
-                        frame: frames as u64,
+                        frame: camera_frames as u64,
                         noisy: true,
                     },
                     &mut frame,
@@ -369,6 +476,7 @@ pub fn simulate(
                                 init.world_from_camera,
                             );
                             n.set_goal(to.1);
+                            last_cue_t = t;
                             if let Some(share) = share.as_deref_mut() {
                                 prior_known_cells = Some(share.prior(&mut n));
                             }
@@ -378,6 +486,12 @@ pub fn simulate(
                             // The system asks the user to look around (the
                             // error says what for) and tries again.
                             walker.give_cue(Cue::StopScan);
+                            if let Some(o) = observer.as_deref_mut()
+                                && o.initialising(t, &e.to_string()).is_break()
+                            {
+                                ended = "stopped".into();
+                                break;
+                            }
                             init_attempts += 1;
                             if init_attempts >= INIT_ATTEMPTS {
                                 bail!("initialisation failed on {INIT_ATTEMPTS} frames: {e}");
@@ -385,8 +499,35 @@ pub fn simulate(
                         }
                     }
                 }
-                if let Some(n) = nav.as_mut() {
-                    let gyro_rot = integrate_gyro(&gyro, last_frame_t, t);
+                // Faults act on frames after initialisation.
+                let since_first = started_t.map_or(0.0, |s0| t - s0);
+                let mut skip = false;
+                if nav.is_some() && faults.any() {
+                    if fault_draw() < faults.drop_fraction {
+                        dropped += 1;
+                        skip = true;
+                    } else if faults
+                        .blur
+                        .is_some_and(|(b0, len)| since_first >= b0 && since_first < b0 + len)
+                    {
+                        motion_blur(&mut frame.rgb, k.width as usize, BLUR_PX, &mut blur_row);
+                        blurred += 1;
+                    }
+                }
+                // A late frame reaches the pipeline late, and the frames
+                // behind it wait (they are processed in order).
+                let mut due = in_flight.back().map_or(t, |&(d, _, _, _)| d.max(t));
+                if !skip
+                    && nav.is_some()
+                    && faults.late_fraction > 0.0
+                    && fault_draw() < faults.late_fraction
+                {
+                    late += 1;
+                    due = due.max(t + faults.late_s);
+                }
+                if let Some(n) = nav.as_mut().filter(|_| !skip) {
+                    let gyro_rot = integrate_gyro(&gyro, last_processed_t, t);
+                    last_processed_t = t;
                     let out = n.step(&NavFrame {
                         t_s: t,
                         rgb: &frame.rgb,
@@ -421,7 +562,23 @@ pub fn simulate(
                         Some(v) => v.deliver(t, out.cue),
                         None => out.cue,
                     };
-                    walker.give_cue(felt);
+                    in_flight.push_back((due, t, felt, out.tracking == TrackingState::Lost));
+                    if due - t <= FRAME_TIMEOUT_S {
+                        last_cue_t = due;
+                    }
+                    if let Some(o) = observer.as_deref_mut() {
+                        let wf = WalkFrame {
+                            t_s: t,
+                            out: &out,
+                            felt,
+                            walked_m: walker.distance_m,
+                            shortest_m,
+                        };
+                        if o.frame(&wf).is_break() {
+                            ended = "stopped".into();
+                            break;
+                        }
+                    }
                     if opts.keep_trace {
                         let est = out.pose.translation.vector;
                         trace.push(TraceFrame {
@@ -450,8 +607,49 @@ pub fn simulate(
                 let keep = gyro.partition_point(|s| s.0 < t - 0.5);
                 gyro.drain(..keep);
             }
-            last_frame_t = t;
             progress(walker.distance_m, shortest_m);
+        }
+        while let Some(&(due, frame_t, cue, lost_frame)) = in_flight.front() {
+            if due > t {
+                break;
+            }
+            in_flight.pop_front();
+            // A cue older than the watchdog's patience is stale: dropped.
+            if due - frame_t <= FRAME_TIMEOUT_S {
+                walker.give_cue(cue);
+                given = cue;
+                delivered_lost = lost_frame;
+            }
+        }
+        // The watchdog: no fresh frame for a while means no guidance.
+        if nav.is_some()
+            && tick >= stand_ticks
+            && t - last_cue_t > FRAME_TIMEOUT_S
+            && given != Cue::StopScan
+        {
+            walker.give_cue(Cue::StopScan);
+            given = Cue::StopScan;
+            watchdog_stops += 1;
+        }
+        // Unsure: the cue's frame lost tracking, or no fresh cue came; the
+        // cue given must then not be Straight (the walker's reaction delay
+        // is the person's, not the system's).
+        if tick >= stand_ticks
+            && tick % frame_every == 0
+            && given == Cue::Straight
+            && (delivered_lost || t - last_cue_t > FRAME_TIMEOUT_S)
+        {
+            straight_unsure += 1;
+        }
+        if tick >= stand_ticks
+            && tick % frame_every == 0
+            && walker.acting_on() == Some(Cue::Straight)
+        {
+            let f = Vector2::new(walker.heading_rad.cos(), walker.heading_rad.sin());
+            let p = walker.position;
+            if !level.segment_is_clear(p, p + f * reach_m, ALERT_HALF_WIDTH * body_r, BODY_BAND_M) {
+                straight_toward += 1;
+            }
         }
         if tick >= stand_ticks {
             match opts.guide {
@@ -523,6 +721,13 @@ pub fn simulate(
         min_clearance_m: min_clearance,
         frames,
         lost_frames: lost,
+        dropped_frames: dropped,
+        late_frames: late,
+        blurred_frames: blurred,
+        straight_toward_obstacle: straight_toward,
+        watchdog_stops,
+        straight_while_unsure: straight_unsure,
+        faults,
         frame_ms: col(|t| t.total_ms),
         mapping_planning_cue_ms: col(|t| t.mapping_planning_cue_ms),
         stages_ms,
@@ -703,6 +908,43 @@ impl CaneWalker {
         };
         walker.give_cue(cue);
         walker.step_cued(level, dt);
+    }
+}
+
+/// A cue the walker has not had refreshed by a frame for this long is
+/// withdrawn (Stop & Scan), s: frames stopped or came too late. At 1 m/s the
+/// user walks 25 cm blind at most.
+pub const FRAME_TIMEOUT_S: f64 = 0.25;
+
+/// Half-width of the corridor ahead in which a true obstacle makes a
+/// Straight cue wrong, as a fraction of the body radius (the navigator's
+/// proximity corridor).
+const ALERT_HALF_WIDTH: f64 = 0.8;
+
+/// Smears an interleaved RGB image along its rows with a `width`-pixel box
+/// (a fast yaw of the head during the exposure). `row` is scratch space.
+fn motion_blur(rgb: &mut [u8], image_width: usize, width: usize, row: &mut Vec<u8>) {
+    let stride = 3 * image_width;
+    for line in rgb.chunks_exact_mut(stride) {
+        row.clear();
+        row.extend_from_slice(line);
+        for c in 0..3 {
+            let mut sum = 0u32;
+            let mut n = 0u32;
+            for x in 0..image_width + width / 2 {
+                if x < image_width {
+                    sum += row[3 * x + c] as u32;
+                    n += 1;
+                }
+                if x >= width {
+                    sum -= row[3 * (x - width) + c] as u32;
+                    n -= 1;
+                }
+                if x >= width / 2 {
+                    line[3 * (x - width / 2) + c] = (sum / n.max(1)) as u8;
+                }
+            }
+        }
     }
 }
 

@@ -673,6 +673,9 @@ impl SharedMapLink {
         self.uploads = None;
         if let Some(c) = self.connecting.take() {
             c.abort();
+            // Wait for it to go before the runtime shuts down: a task
+            // polled during the shutdown finds its timers gone and panics.
+            let _ = self.runtime.block_on(c);
         }
         let online = self.online.lock().expect("online lock").take();
         if let Some(online) = online {
