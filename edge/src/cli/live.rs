@@ -166,8 +166,14 @@ fn server_binary() -> Result<PathBuf> {
     let release = dir.file_name().is_some_and(|n| n == "release");
     println!("  building the server (first demo only; a few minutes on 2 cores) ...");
     let mut cmd = Command::new(&cargo);
-    cmd.current_dir(workspace)
-        .args(["build", "--quiet", "--bin", "wayfinder-server"]);
+    cmd.current_dir(workspace).args([
+        "build",
+        "--quiet",
+        "--package",
+        "wayfinder-server",
+        "--bin",
+        "wayfinder-server",
+    ]);
     if release {
         cmd.arg("--release");
     }
@@ -175,12 +181,16 @@ fn server_binary() -> Result<PathBuf> {
         .status()
         .with_context(|| format!("cannot run {cargo}"))?
         .success();
-    if !ok || !beside.exists() {
-        bail!(
+    let built = workspace
+        .join("target")
+        .join(if release { "release" } else { "debug" })
+        .join(beside.file_name().context("name")?);
+    match [beside, built].into_iter().find(|p| p.exists()) {
+        Some(found) if ok => Ok(found),
+        _ => bail!(
             "could not build the server; build it with `cargo build --release --workspace` and run the demo again"
-        );
+        ),
     }
-    Ok(beside)
 }
 
 fn free_port() -> Result<u16> {
@@ -332,8 +342,12 @@ pub fn demo(a: DemoArgs) -> Result<()> {
             tokio::select! {
                 e = events.recv() => match e {
                     Ok(Event::Message { text }) => {
-                        let s = wearable.status();
-                        bar.println(format!("     [{:5.1} s] {text}", s.elapsed_s));
+                        let line = format!("     [{:5.1} s] {text}", wearable.status().elapsed_s);
+                        if bar.is_hidden() {
+                            println!("{line}");
+                        } else {
+                            bar.println(line);
+                        }
                     }
                     Ok(Event::State { state }) if !state.running() => break state,
                     Ok(_) => {}
@@ -358,10 +372,14 @@ pub fn demo(a: DemoArgs) -> Result<()> {
     let outcome = finished.outcome.map_err(|e| anyhow::anyhow!(e))?;
     let r = &outcome.report;
     let num = |k: &str| r.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+    let truly = num("final_distance_m");
     println!(
-        "  5. {}: {:.1} m walked in {:.1} s (shortest {:.1} m), {} collisions, {} cue changes; pipeline {:.1} ms/frame median; {} map tiles shared with the server",
+        "  5. {}: {:.1} m walked in {:.1} s (shortest {:.1} m), {} collisions, {} cue changes; pipeline {:.1} ms/frame median; {} tile updates acknowledged by the server",
         match end {
-            NavState::Arrived => "arrived".to_string(),
+            NavState::Arrived if truly <= 0.5 => format!("arrived ({truly:.2} m from the goal)"),
+            NavState::Arrived => format!(
+                "the wearable said Arrived {truly:.2} m from the goal (the simulator counts arrival within 0.5 m)"
+            ),
             _ => format!("did not arrive ({})", outcome.ended),
         },
         num("path_m"),

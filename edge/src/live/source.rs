@@ -39,7 +39,8 @@ pub struct Trip {
 
 /// How a trip ended.
 pub struct TripOutcome {
-    /// The user is at the destination (the system said Arrived).
+    /// The system said Arrived and the user stopped (the simulator's report
+    /// also says whether that was truly within 0.5 m of the goal).
     pub arrived: bool,
     /// Why it ended, in words.
     pub ended: String,
@@ -124,7 +125,9 @@ impl Source for SimSource {
             obj.remove("trace");
         }
         Ok(TripOutcome {
-            arrived: sim.report.arrived,
+            // The wearable's own verdict; the report says how far from the
+            // goal the walker truly stopped.
+            arrived: sim.report.ended == "arrived",
             ended: sim.report.ended.clone(),
             report,
             map,
