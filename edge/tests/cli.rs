@@ -384,7 +384,6 @@ fn navigation_pipeline_allocates_nothing_per_frame_after_warm_up() {
 fn the_live_loop_allocates_nothing_per_frame_after_warm_up() {
     // The pipeline, the cue output (real time, through a vest on a pty)
     // and the phone's observer, frame by frame as a `Source` runs them.
-    use wayfinder_edge::live::catalogue::Catalogue;
     use wayfinder_edge::live::cues::LiveCues;
     use wayfinder_edge::live::engine::{Wearable, WearableConfig};
     use wayfinder_edge::live::source::SimSource;
@@ -402,14 +401,7 @@ fn the_live_loop_allocates_nothing_per_frame_after_warm_up() {
             1,
             Default::default(),
         )),
-        WearableConfig {
-            catalogue: Catalogue::local(&building),
-            vest: None,
-            device_id: "alloc".into(),
-            speed: 1e6,
-            out: None,
-            share_map: false,
-        },
+        WearableConfig::local(&building, 1e6),
     );
     let emulator =
         wayfinder_edge::vest::emulator::VestEmulator::start(Box::new(|_| {})).expect("pty");

@@ -28,14 +28,7 @@ fn start(runtime: &tokio::runtime::Runtime, speed: f64) -> (Wearable, SocketAddr
             1,
             Default::default(),
         )),
-        WearableConfig {
-            catalogue: Catalogue::local(&building),
-            vest: None,
-            device_id: "test".into(),
-            speed,
-            out: None,
-            share_map: false,
-        },
+        WearableConfig::local(&building, speed),
     );
     let listener = runtime
         .block_on(wayfinder_edge::live::phone::bind(

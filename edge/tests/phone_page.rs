@@ -13,7 +13,6 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-use wayfinder_edge::live::catalogue::Catalogue;
 use wayfinder_edge::live::engine::{Wearable, WearableConfig};
 use wayfinder_edge::live::source::SimSource;
 
@@ -49,15 +48,7 @@ fn the_page_starts_a_navigation_announces_the_cues_and_passes_axe() {
             1,
             Default::default(),
         )),
-        WearableConfig {
-            catalogue: Catalogue::local(&building),
-            vest: None,
-            device_id: "page-test".into(),
-            // Real time: the page sees the cues as a user's phone would.
-            speed: 1.0,
-            out: None,
-            share_map: false,
-        },
+        WearableConfig::local(&building, 1.0),
     );
     let listener = rt
         .block_on(wayfinder_edge::live::phone::bind(

@@ -49,6 +49,21 @@ pub struct WearableConfig {
     pub share_map: bool,
 }
 
+impl WearableConfig {
+    /// The wearable of one building file without servers: no vest, no
+    /// map sharing, nothing written, at `speed` times real time.
+    pub fn local(building: &wayfinder_api::Building, speed: f64) -> WearableConfig {
+        WearableConfig {
+            catalogue: Catalogue::local(building),
+            vest: None,
+            device_id: "wearable".into(),
+            speed,
+            out: None,
+            share_map: false,
+        }
+    }
+}
+
 /// `POST /v1/navigation`.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize, utoipa::ToSchema)]
 pub struct NavigationRequest {
