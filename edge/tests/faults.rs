@@ -68,7 +68,7 @@ fn sure_or_stopped(sim: &Simulation) {
     let r = &sim.report;
     assert_eq!(r.straight_while_unsure, 0, "Straight while unsure");
     eprintln!(
-        "{} -> {}: {} dropped, {} late, {} blurred; {} watchdog stops; Straight toward an obstacle on {} frames, {} collisions",
+        "{} -> {}: {} dropped, {} late, {} blurred; {} watchdog stops; Straight toward an obstacle on {} frames (walking toward one on {}), {} collisions",
         r.from,
         r.to,
         r.dropped_frames,
@@ -76,6 +76,7 @@ fn sure_or_stopped(sim: &Simulation) {
         r.blurred_frames,
         r.watchdog_stops,
         r.straight_toward_obstacle,
+        r.walking_toward_obstacle,
         r.collisions
     );
 }

@@ -419,7 +419,7 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
     };
     println!(
         "{} -> {} ({}, {:?} pose, seed {}): {}; {} collisions, {:.1} s, {:.1} m walked (shortest {:.1} m, x{:.2}), {:.2} m/s, \
-         min clearance {:.2} m, {} cue changes ({:.1}/min), Stop & Scan {:.1} s, Straight toward an obstacle on {} frames; {} frames, {} lost{}, pipeline {:.2} ms median / {:.2} ms p99 \
+         min clearance {:.2} m, {} cue changes ({:.1}/min), Stop & Scan {:.1} s, Straight toward an obstacle on {} frames (walking toward one on {}); {} frames, {} lost{}, pipeline {:.2} ms median / {:.2} ms p99 \
          (mapping+planning+cue {:.2} ms); map: {:.1} % of obstacle cells found, {:.2} % of free cells marked occupied",
         r.from,
         r.to,
@@ -441,6 +441,7 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         r.cue_changes_per_min,
         r.stop_scan_s,
         r.straight_toward_obstacle,
+        r.walking_toward_obstacle,
         r.frames,
         r.lost_frames,
         if r.faults.any() {

@@ -213,10 +213,14 @@ pub struct SimulationReport {
     pub late_frames: usize,
     /// Frames the faults blurred.
     pub blurred_frames: usize,
-    /// Frames on which the walker felt Straight while a real obstacle
-    /// (ground truth, floor to 1.8 m) stood within the proximity distance
-    /// ahead of the body: the one thing guidance must never do.
+    /// Frames on which the cue given to the walker was Straight while a
+    /// real obstacle (ground truth, floor to 1.8 m) stood within the
+    /// proximity distance ahead of the body: the one thing guidance must
+    /// never do.
     pub straight_toward_obstacle: usize,
+    /// Frames on which the walker was still walking straight toward such
+    /// an obstacle (including their 0.3 s reaction to a Stop or a turn).
+    pub walking_toward_obstacle: usize,
     /// Frames on which the walker had been given Straight while the system
     /// was unsure (the cue's frame lost tracking, or no fresh cue for
     /// [`FRAME_TIMEOUT_S`]): must be 0 whatever the faults.
@@ -413,6 +417,7 @@ pub fn simulate(
     let (mut dropped, mut late, mut blurred, mut straight_toward) =
         (0usize, 0usize, 0usize, 0usize);
     let mut straight_unsure = 0usize;
+    let mut walking_toward = 0usize;
     // Whether the frame of the cue the walker has now lost tracking.
     let mut delivered_lost = false;
     // The cue last given to the walker.
@@ -641,14 +646,16 @@ pub fn simulate(
         {
             straight_unsure += 1;
         }
-        if tick >= stand_ticks
-            && tick % frame_every == 0
-            && walker.acting_on() == Some(Cue::Straight)
-        {
+        if tick >= stand_ticks && tick % frame_every == 0 {
             let f = Vector2::new(walker.heading_rad.cos(), walker.heading_rad.sin());
             let p = walker.position;
-            if !level.segment_is_clear(p, p + f * reach_m, ALERT_HALF_WIDTH * body_r, BODY_BAND_M) {
-                straight_toward += 1;
+            let blocked = || {
+                !level.segment_is_clear(p, p + f * reach_m, ALERT_HALF_WIDTH * body_r, BODY_BAND_M)
+            };
+            let walking = walker.acting_on() == Some(Cue::Straight);
+            if (given == Cue::Straight || walking) && blocked() {
+                straight_toward += usize::from(given == Cue::Straight);
+                walking_toward += usize::from(walking);
             }
         }
         if tick >= stand_ticks {
@@ -725,6 +732,7 @@ pub fn simulate(
         late_frames: late,
         blurred_frames: blurred,
         straight_toward_obstacle: straight_toward,
+        walking_toward_obstacle: walking_toward,
         watchdog_stops,
         straight_while_unsure: straight_unsure,
         faults,
