@@ -247,11 +247,11 @@ impl Wearable {
             s.elapsed_s = 0.0;
             s.offline = offline || pois.offline;
             self.inner.cancel.store(false, Ordering::SeqCst);
+            *lock(&self.inner.finished) = None;
             lock(&self.inner.trips).send(trip).map_err(|_| {
                 Refused::unavailable("The navigation thread has stopped. Restart the wearable.")
             })?;
         }
-        *lock(&self.inner.finished) = None;
         self.choose(building);
         let _ = self.inner.events.send(Event::State {
             state: NavState::Initialising,
