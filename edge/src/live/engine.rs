@@ -94,17 +94,18 @@ struct Inner {
     events: broadcast::Sender<Event>,
     cancel: AtomicBool,
     chosen: Mutex<Option<BuildingRecord>>,
-    trips: Mutex<mpsc::Sender<Trip>>,
     vest: Option<Arc<Vest>>,
     finished: Mutex<Option<Finished>>,
     /// The building the source is bound to.
     source_building: Option<String>,
 }
 
-/// The wearable. Cheap to clone (a handle).
+/// The wearable. Cheap to clone (a handle); its worker thread ends when
+/// the last handle is dropped (after the trip in progress).
 #[derive(Clone)]
 pub struct Wearable {
     inner: Arc<Inner>,
+    trips: mpsc::Sender<Trip>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -141,7 +142,6 @@ impl Wearable {
             events,
             cancel: AtomicBool::new(false),
             chosen: Mutex::new(chosen),
-            trips: Mutex::new(trips),
             vest,
             finished: Mutex::new(None),
             source_building: source.only_building().map(str::to_string),
@@ -159,7 +159,7 @@ impl Wearable {
             .name("navigation".into())
             .spawn(move || worker.run(rx))
             .expect("spawn the navigation thread");
-        Wearable { inner }
+        Wearable { inner, trips }
     }
 
     /// The catalogue.
@@ -248,7 +248,7 @@ impl Wearable {
             s.offline = offline || pois.offline;
             self.inner.cancel.store(false, Ordering::SeqCst);
             *lock(&self.inner.finished) = None;
-            lock(&self.inner.trips).send(trip).map_err(|_| {
+            self.trips.send(trip).map_err(|_| {
                 Refused::unavailable("The navigation thread has stopped. Restart the wearable.")
             })?;
         }
