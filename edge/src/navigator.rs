@@ -134,8 +134,11 @@ pub struct NavOutput {
     pub waypoint: Option<Waypoint>,
     /// Whether the waypoint changed this frame.
     pub new_waypoint: bool,
-    /// Planned cost to the goal, m (None: no path or no goal).
+    /// Planned cost to the goal, m (None: no path or no goal): the
+    /// length weighted by the costs of unknown cells and clearance.
     pub path_cost_m: Option<f64>,
+    /// Length of the planned path to the goal, m.
+    pub path_m: Option<f64>,
     /// D* Lite expansions this frame.
     pub expanded: usize,
     /// Stage times.
@@ -288,6 +291,7 @@ impl Navigator {
             waypoint: None,
             new_waypoint: false,
             path_cost_m: None,
+            path_m: None,
             expanded: 0,
             times,
         };
@@ -365,6 +369,16 @@ impl Navigator {
         match self.planner.path_into(&self.weights, &mut self.path) {
             Some(cost) => {
                 out.path_cost_m = Some(cost.to_f64() * self.gtm.cell_m());
+                let diagonal = self
+                    .path
+                    .windows(2)
+                    .filter(|w| w[0].0 != w[1].0 && w[0].1 != w[1].1)
+                    .count();
+                let straight = self.path.len().saturating_sub(1) - diagonal;
+                out.path_m = Some(
+                    (straight as f64 + diagonal as f64 * std::f64::consts::SQRT_2)
+                        * self.gtm.cell_m(),
+                );
                 None
             }
             None => Some(StopReason::NoPath),
@@ -706,6 +720,14 @@ mod tests {
                 pose_override: Some(pose),
             });
             assert!(out.path_cost_m.is_some(), "unknown cells are passable");
+            // The plan's length: no shorter than the straight line, and
+            // less than its cost through unknown cells.
+            let (len, cost) = (out.path_m.expect("length"), out.path_cost_m.expect("cost"));
+            let line = (Vector2::new(15.0, 5.0) - pose.translation.vector.xy()).norm();
+            assert!(
+                len >= line - 0.1 && len < cost,
+                "{len:.2} m, line {line:.2}, cost {cost:.2}"
+            );
             assert_eq!(
                 (out.cue, out.stop),
                 (Cue::StopScan, Some(StopReason::MapUnknownAhead)),

@@ -574,8 +574,8 @@ impl WalkObserver for LiveObserver {
                 Said::Cue(Cue::StopScan, r) => r.map(|r| r.spoken().into()),
                 _ => None,
             };
-            s.distance_m = f.out.path_cost_m;
-            s.eta_s = f.out.path_cost_m.map(|d| d / ETA_SPEED_MPS);
+            s.distance_m = f.out.path_m;
+            s.eta_s = f.out.path_m.map(|d| d / ETA_SPEED_MPS);
             s.tracking = Some(TrackingHealth {
                 state: match f.out.tracking {
                     TrackingState::Ok => "ok",
