@@ -234,6 +234,12 @@ impl Wearable {
         {
             let mut s = lock(&self.inner.status);
             running_refusal(&s)?;
+            // The worker waits for this lock before it says anything.
+            self.inner.cancel.store(false, Ordering::SeqCst);
+            *lock(&self.inner.finished) = None;
+            self.trips.send(trip).map_err(|_| {
+                Refused::unavailable("The navigation thread has stopped. Restart the wearable.")
+            })?;
             s.state = NavState::Initialising;
             s.building_id = Some(building.id);
             s.building = Some(building.name.clone());
@@ -246,17 +252,16 @@ impl Wearable {
             s.tracking = None;
             s.elapsed_s = 0.0;
             s.offline = offline || pois.offline;
-            self.inner.cancel.store(false, Ordering::SeqCst);
-            *lock(&self.inner.finished) = None;
-            self.trips.send(trip).map_err(|_| {
-                Refused::unavailable("The navigation thread has stopped. Restart the wearable.")
-            })?;
+            // Said before the worker can say anything of this trip: it
+            // waits for the status lock held here.
+            let text: Cow<'static, str> = format!("Going from {} to {}", from.name, to.name).into();
+            s.last_message = Some(text.clone());
+            let _ = self.inner.events.send(Event::State {
+                state: NavState::Initialising,
+            });
+            let _ = self.inner.events.send(Event::Message { text });
         }
         self.choose(building);
-        let _ = self.inner.events.send(Event::State {
-            state: NavState::Initialising,
-        });
-        self.say(format!("Going from {} to {}", from.name, to.name).into());
         Ok(self.status())
     }
 
@@ -282,10 +287,6 @@ impl Wearable {
         }
         self.inner.cancel.store(true, Ordering::SeqCst);
         Ok(self.status())
-    }
-
-    fn say(&self, text: Cow<'static, str>) {
-        say(&self.inner, text);
     }
 }
 
