@@ -21,7 +21,7 @@ use super::Refused;
 use super::catalogue::{BuildingRef, Catalogue};
 use super::cues::LiveCues;
 use super::source::{Source, Trip, TripOutcome};
-use super::speech::{Said, message};
+use super::speech::{HELP_AFTER_S, Said, message};
 use super::status::{CueName, Event, NavState, NavigationStatus, TrackingHealth, VestInfo};
 use crate::odometry::TrackingState;
 use crate::sim::closed_loop::{Companions, MapShare, WalkFrame, WalkObserver};
@@ -272,12 +272,7 @@ impl Wearable {
     /// The observer a [`Source`] reports frames of a trip to `to` to (the
     /// worker makes one per trip; a camera driver's own loop can too).
     pub fn observer(&self, to: &str) -> LiveObserver {
-        LiveObserver {
-            inner: self.inner.clone(),
-            to: to.to_string(),
-            last: None,
-            started: false,
-        }
+        LiveObserver::new(self.inner.clone(), to)
     }
 
     /// Stops the running navigation; the status after.
@@ -412,13 +407,7 @@ impl Worker {
             _ => None,
         };
         let mut cues = LiveCues::new(inner.vest.clone(), self.speed);
-        let mut observer = LiveObserver {
-            inner: inner.clone(),
-            to: trip.to.name.clone(),
-            last: None,
-            started: false,
-        };
-
+        let mut observer = LiveObserver::new(inner.clone(), &trip.to.name);
         let outcome = self.source.guide(
             &trip,
             Companions {
@@ -503,9 +492,22 @@ pub struct LiveObserver {
     to: String,
     last: Option<Said>,
     started: bool,
+    /// Since when the user has felt Stop & Scan, s, and whether help was
+    /// asked for in this stop.
+    stopped_since: Option<(f64, bool)>,
 }
 
 impl LiveObserver {
+    fn new(inner: Arc<Inner>, to: &str) -> LiveObserver {
+        LiveObserver {
+            inner,
+            to: to.to_string(),
+            last: None,
+            started: false,
+            stopped_since: None,
+        }
+    }
+
     fn said(&mut self, said: Said, cue: Cue, t_s: f64) {
         if self.last == Some(said) {
             return;
@@ -533,7 +535,7 @@ impl LiveObserver {
 fn said_cue(s: Said) -> Cue {
     match s {
         Said::Cue(c, _) => c,
-        Said::VestDown | Said::NoFrames | Said::LookAround => Cue::StopScan,
+        Said::VestDown | Said::NoFrames | Said::LookAround | Said::AskForHelp => Cue::StopScan,
     }
 }
 
@@ -589,6 +591,102 @@ impl WalkObserver for LiveObserver {
             s.elapsed_s = f.t_s;
         }
         self.said(said, f.felt, f.t_s);
+        // A long stop: the system cannot find a way on; the user is told
+        // to get help, once per stop.
+        if f.felt == Cue::StopScan {
+            let (since, asked) = self.stopped_since.get_or_insert((f.t_s, false));
+            if !*asked && f.t_s - *since >= HELP_AFTER_S {
+                *asked = true;
+                say(&self.inner, message(Said::AskForHelp, &self.to));
+            }
+        } else {
+            self.stopped_since = None;
+        }
         self.control()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::guidance::StopReason;
+    use crate::live::source::SimSource;
+    use crate::navigator::{NavOutput, NavTimes};
+    use crate::odometry::Health;
+
+    fn output(cue: Cue, stop: Option<StopReason>) -> NavOutput {
+        NavOutput {
+            cue,
+            stop,
+            pose: nalgebra::Isometry3::identity(),
+            tracking: TrackingState::Ok,
+            health: Health {
+                state: TrackingState::Ok,
+                features: 300,
+                matches: 200,
+                inliers: 150,
+                reprojection_px: 0.5,
+                new_keyframe: false,
+            },
+            waypoint: None,
+            new_waypoint: false,
+            path_cost_m: None,
+            path_m: None,
+            expanded: 0,
+            times: NavTimes::default(),
+        }
+    }
+
+    #[test]
+    fn a_long_stop_asks_for_help_once_and_cues_are_spoken_on_change() {
+        let office = crate::cli::load_building("office").expect("sample");
+        let w = Wearable::start(
+            Box::new(SimSource::new(
+                office.clone(),
+                "office",
+                1,
+                Default::default(),
+            )),
+            WearableConfig::local(&office, 1.0),
+        );
+        let mut events = w.subscribe();
+        let mut o = w.observer("Kitchen");
+        let mut feed = |t_s: f64, cue: Cue, stop: Option<StopReason>| {
+            let out = output(cue, stop);
+            let f = WalkFrame {
+                t_s,
+                out: &out,
+                felt: cue,
+                walked_m: 0.0,
+                shortest_m: 1.0,
+            };
+            assert!(o.frame(&f).is_continue());
+        };
+        feed(0.0, Cue::Straight, None);
+        for i in 0..=(30 * 30) {
+            feed(
+                0.1 + i as f64 / 30.0,
+                Cue::StopScan,
+                Some(StopReason::NoPath),
+            );
+        }
+        feed(31.0, Cue::TurnLeft, None);
+        let mut said = Vec::new();
+        while let Ok(e) = events.try_recv() {
+            if let Event::Message { text } = e {
+                said.push(text.to_string());
+            }
+        }
+        assert_eq!(
+            said,
+            [
+                "Go straight",
+                "No way found, stop and scan",
+                "Still no safe way on. Please ask someone nearby for help",
+                "Turn left"
+            ]
+        );
+        assert_eq!(w.status().cue, Some(CueName::TurnLeft));
+        assert_eq!(w.status().state, NavState::Navigating);
     }
 }

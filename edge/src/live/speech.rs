@@ -19,7 +19,13 @@ pub enum Said {
     NoFrames,
     /// Initialising: the floor or the IMU is not usable yet.
     LookAround,
+    /// Stop & Scan for [`HELP_AFTER_S`] without a way on.
+    AskForHelp,
 }
+
+/// Stop & Scan this long without a way on, s, and the phone asks the user
+/// to get help (said once per stop).
+pub const HELP_AFTER_S: f64 = 20.0;
 
 /// The message for `said`; `to` names the destination. Only the arrival
 /// names it; every other message is a constant (no allocation while
@@ -43,6 +49,7 @@ pub fn message(said: Said, to: &str) -> Cow<'static, str> {
         Said::VestDown => "Vest disconnected, please stop".into(),
         Said::NoFrames => "Camera not responding, please stop".into(),
         Said::LookAround => "Starting: look slowly left and right at the floor".into(),
+        Said::AskForHelp => "Still no safe way on. Please ask someone nearby for help".into(),
     }
 }
 
