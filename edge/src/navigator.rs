@@ -599,7 +599,7 @@ const ORIENT_ALONG_M: f64 = 1.5;
 /// Half-width of the proximity alert's corridor, as a fraction of the body
 /// radius: an obstacle this far to the side of the walking line is met by
 /// the body's front, not grazed by its side.
-const ALERT_HALF_WIDTH: f64 = 0.8;
+pub const ALERT_HALF_WIDTH: f64 = 0.8;
 
 fn ms(a: Instant, b: Instant) -> f64 {
     (b - a).as_secs_f64() * 1e3

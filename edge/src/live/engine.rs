@@ -535,7 +535,7 @@ impl LiveObserver {
 fn said_cue(s: Said) -> Cue {
     match s {
         Said::Cue(c, _) => c,
-        Said::VestDown | Said::NoFrames | Said::LookAround | Said::AskForHelp => Cue::StopScan,
+        Said::VestDown | Said::LookAround | Said::AskForHelp => Cue::StopScan,
     }
 }
 

@@ -59,7 +59,7 @@ pub struct PoiList {
 
 /// `PUT /v1/building`.
 #[derive(Debug, Clone, serde::Deserialize, ToSchema)]
-pub struct BuildingChoice {
+pub struct BuildingSelection {
     /// The building's id or name.
     pub building: BuildingRef,
 }
@@ -75,7 +75,7 @@ pub struct BuildingChoice {
     components(schemas(
         BuildingList,
         PoiList,
-        BuildingChoice,
+        BuildingSelection,
         BuildingRef,
         NavigationRequest,
         NavigationStatus,
@@ -200,10 +200,10 @@ async fn buildings(
 }
 
 /// Chooses the building the user is in (navigations default to it).
-#[utoipa::path(put, path = "/v1/building", tag = "buildings", request_body = BuildingChoice,
+#[utoipa::path(put, path = "/v1/building", tag = "buildings", request_body = BuildingSelection,
     responses((status = 200, body = BuildingRecord), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody), (status = 503, body = ErrorBody)))]
 async fn choose(State(w): State<Wearable>, body: Bytes) -> Result<Json<BuildingRecord>, ApiError> {
-    let choice: BuildingChoice = parse_body(&body)?;
+    let choice: BuildingSelection = parse_body(&body)?;
     let found = w.catalogue().building(&choice.building).await?;
     w.choose(found.value.clone());
     Ok(Json(found.value))

@@ -15,8 +15,6 @@ pub enum Said {
     Cue(Cue, Option<StopReason>),
     /// The vest is not connected: the user gets Stop & Scan.
     VestDown,
-    /// Frames stopped arriving: Stop & Scan until they come back.
-    NoFrames,
     /// Initialising: the floor or the IMU is not usable yet.
     LookAround,
     /// Stop & Scan for [`HELP_AFTER_S`] without a way on.
@@ -47,7 +45,6 @@ pub fn message(said: Said, to: &str) -> Cow<'static, str> {
             None => "Stop and scan".into(),
         },
         Said::VestDown => "Vest disconnected, please stop".into(),
-        Said::NoFrames => "Camera not responding, please stop".into(),
         Said::LookAround => "Starting: look slowly left and right at the floor".into(),
         Said::AskForHelp => "Still no safe way on. Please ask someone nearby for help".into(),
     }

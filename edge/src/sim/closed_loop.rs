@@ -29,7 +29,9 @@ use crate::angle::wrap_angle;
 use crate::camera::Intrinsics;
 use crate::guidance::StopReason;
 use crate::initialisation::{InitConfig, InitInput, initialise, mean};
-use crate::navigator::{NavFrame, NavOutput, NavTimes, Navigator, NavigatorConfig, camera_heading};
+use crate::navigator::{
+    ALERT_HALF_WIDTH, NavFrame, NavOutput, NavTimes, Navigator, NavigatorConfig, camera_heading,
+};
 use crate::odometry::{TrackingState, integrate_gyro};
 use crate::stats::Quantiles;
 
@@ -923,11 +925,6 @@ impl CaneWalker {
 /// withdrawn (Stop & Scan), s: frames stopped or came too late. At 1 m/s the
 /// user walks 25 cm blind at most.
 pub const FRAME_TIMEOUT_S: f64 = 0.25;
-
-/// Half-width of the corridor ahead in which a true obstacle makes a
-/// Straight cue wrong, as a fraction of the body radius (the navigator's
-/// proximity corridor).
-const ALERT_HALF_WIDTH: f64 = 0.8;
 
 /// Smears an interleaved RGB image along its rows with a `width`-pixel box
 /// (a fast yaw of the head during the exposure). `row` is scratch space.
