@@ -64,6 +64,12 @@ impl StopReason {
     }
 }
 
+/// A cue not refreshed by a fresh frame for this long is withdrawn (Stop &
+/// Scan), s: frames stopped or came too late. At 1 m/s the user walks 25 cm
+/// blind at most. The simulator's closed loop applies it to every cue; the
+/// vest driver to Straight (the one cue that walks the user on).
+pub const CUE_TIMEOUT_S: f64 = 0.25;
+
 /// Hysteresis thresholds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CueConfig {

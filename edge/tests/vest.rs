@@ -154,3 +154,31 @@ fn a_vanished_port_is_reported_gone_and_reopened_when_it_returns() {
     .any(|&(_, c, _)| c == Cue::TurnLeft)));
     assert!(vest.status().openings >= 2);
 }
+
+#[test]
+fn a_straight_the_pipeline_stops_refreshing_becomes_stop_and_scan() {
+    let emu = emulator();
+    let vest = Vest::open(emu.path());
+    assert!(eventually(Duration::from_secs(5), || vest.state()
+        == VestState::Connected));
+    // Refreshed every frame: Straight stays.
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_millis(600) {
+        vest.set_cue(Cue::Straight);
+        std::thread::sleep(Duration::from_millis(30));
+    }
+    let kinds =
+        |emu: &VestEmulator| -> Vec<Cue> { cues(&emu.received()).iter().map(|c| c.1).collect() };
+    assert_eq!(kinds(&emu), [Cue::StopScan, Cue::Straight]);
+    // The frames stop: the vest is told to stop within the timeout.
+    assert!(
+        eventually(Duration::from_secs(5), || kinds(&emu)
+            == [Cue::StopScan, Cue::Straight, Cue::StopScan]),
+        "{:?}",
+        kinds(&emu)
+    );
+    // A turn is not withdrawn (it does not walk the user on).
+    vest.set_cue(Cue::TurnLeft);
+    std::thread::sleep(Duration::from_millis(600));
+    assert_eq!(kinds(&emu).last(), Some(&Cue::TurnLeft));
+}

@@ -27,7 +27,7 @@ use super::scene::LevelScene;
 use super::walker::{Walker, WalkerParams};
 use crate::angle::wrap_angle;
 use crate::camera::Intrinsics;
-use crate::guidance::StopReason;
+use crate::guidance::{CUE_TIMEOUT_S, StopReason};
 use crate::initialisation::{InitConfig, InitInput, initialise, mean};
 use crate::navigator::{
     ALERT_HALF_WIDTH, NavFrame, NavOutput, NavTimes, Navigator, NavigatorConfig, camera_heading,
@@ -921,10 +921,8 @@ impl CaneWalker {
     }
 }
 
-/// A cue the walker has not had refreshed by a frame for this long is
-/// withdrawn (Stop & Scan), s: frames stopped or came too late. At 1 m/s the
-/// user walks 25 cm blind at most.
-pub const FRAME_TIMEOUT_S: f64 = 0.25;
+/// The cue watchdog's patience, s ([`CUE_TIMEOUT_S`]).
+pub const FRAME_TIMEOUT_S: f64 = CUE_TIMEOUT_S;
 
 /// Smears an interleaved RGB image along its rows with a `width`-pixel box
 /// (a fast yaw of the head during the exposure). `row` is scratch space.

@@ -11,6 +11,10 @@
 //! dropped) reports the vest gone and reopens the path every
 //! [`REOPEN_EVERY`] until it returns, then sends the current cue again.
 //!
+//! A Straight the pipeline has not refreshed for 250 ms (its frames
+//! stopped) is played as Stop & Scan: silence upstream is never Straight
+//! either.
+//!
 //! Nothing here allocates per frame: frames are encoded into a fixed
 //! buffer and decoded by [`Decoder`].
 
@@ -38,6 +42,10 @@ pub const MAX_RESENDS: u32 = 5;
 pub const REOPEN_EVERY: Duration = Duration::from_millis(250);
 /// Longest wait for bytes in one turn of the driver's loop.
 const READ_TIMEOUT: Duration = Duration::from_millis(5);
+
+/// A Straight older than this is played as Stop & Scan.
+const STALE_STRAIGHT: Duration =
+    Duration::from_millis((crate::guidance::CUE_TIMEOUT_S * 1000.0) as u64);
 
 /// What the wearable knows of its vest.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -84,7 +92,8 @@ pub struct VestStatus {
 }
 
 struct Shared {
-    wanted: Mutex<Cue>,
+    /// The wanted cue and when it was last set.
+    wanted: Mutex<(Cue, Instant)>,
     status: Mutex<VestStatus>,
     stop: AtomicBool,
 }
@@ -101,7 +110,7 @@ impl Vest {
     /// yet is [`VestState::Gone`] and tried again.
     pub fn open(path: &str) -> Vest {
         let shared = Arc::new(Shared {
-            wanted: Mutex::new(Cue::StopScan),
+            wanted: Mutex::new((Cue::StopScan, Instant::now())),
             status: Mutex::new(VestStatus {
                 path: path.to_string(),
                 state: VestState::Gone,
@@ -131,9 +140,12 @@ impl Vest {
         }
     }
 
-    /// The cue the vest should play from now on.
+    /// The cue the vest should play from now on. The pipeline calls this
+    /// on every frame: a Straight not refreshed for
+    /// [`CUE_TIMEOUT_S`](crate::guidance::CUE_TIMEOUT_S) (frames stopped) is
+    /// played as Stop & Scan.
     pub fn set_cue(&self, cue: Cue) {
-        *self.shared.wanted.lock().expect("cue lock") = cue;
+        *self.shared.wanted.lock().expect("cue lock") = (cue, Instant::now());
     }
 
     /// The vest as last seen.
@@ -286,7 +298,12 @@ impl Driver {
             Err(e) => return Err(e),
         }
         let now = Instant::now();
-        let wanted = *self.shared.wanted.lock().expect("cue lock");
+        let (wanted, set_at) = *self.shared.wanted.lock().expect("cue lock");
+        let wanted = if wanted == Cue::Straight && now - set_at > STALE_STRAIGHT {
+            Cue::StopScan
+        } else {
+            wanted
+        };
         if self.sent != Some(wanted) {
             let seq = self.take_seq();
             let frame = Message::cue(wanted).frame(seq);
