@@ -47,6 +47,10 @@ fn stages(c: &mut Criterion) {
     let mut g = c.benchmark_group("odometry");
     g.throughput(Throughput::Elements((w * h) as u64));
 
+    g.bench_function("grey_640x480", |b| {
+        b.iter(|| gray_from_rgb_into(black_box(&frames[0].0), &mut gray))
+    });
+
     let mut pyramid = Pyramid::new(w, h, 4);
     g.bench_function("pyramid_640x480", |b| {
         b.iter(|| pyramid.build(black_box(&gray)))

@@ -76,28 +76,39 @@ impl CliqueFinder {
         self.degree.clear();
         self.degree.resize(n, 0);
         // Pairwise distances in single precision, structure of arrays: for
-        // each match, a vectorised pass over all others gives a row of 0/1
-        // flags, packed eight at a time into the adjacency bits (a multiply
-        // gathers the low bit of eight bytes). Full rows: no mirroring.
-        let t = threshold_m as f32;
+        // each match, a vectorised pass over the later ones gives a row of
+        // 0/1 flags, packed eight at a time into the adjacency bits (a
+        // multiply gathers the low bit of eight bytes). That is the upper
+        // triangle; 64 x 64 bit-block transposes mirror it.
+        let t2 = (threshold_m * threshold_m) as f32;
         self.flags.clear();
         self.flags.resize(words * 64, 0);
         let [ax, ay, az, bx, by, bz] = &self.soa;
         for i in 0..n {
             let (pax, pay, paz, pbx, pby, pbz) = (ax[i], ay[i], az[i], bx[i], by[i], bz[i]);
-            let rows = ax.iter().zip(ay).zip(az).zip(bx).zip(by).zip(bz);
+            let rest = i + 1..n;
+            let rows = ax[rest.clone()]
+                .iter()
+                .zip(&ay[rest.clone()])
+                .zip(&az[rest.clone()])
+                .zip(&bx[rest.clone()])
+                .zip(&by[rest.clone()])
+                .zip(&bz[rest.clone()]);
             for (f, (((((&qax, &qay), &qaz), &qbx), &qby), &qbz)) in
-                self.flags[..n].iter_mut().zip(rows)
+                self.flags[rest].iter_mut().zip(rows)
             {
                 let (dx, dy, dz) = (qax - pax, qay - pay, qaz - paz);
                 let (ex, ey, ez) = (qbx - pbx, qby - pby, qbz - pbz);
-                let da = (dx * dx + dy * dy + dz * dz).sqrt();
-                let db = (ex * ex + ey * ey + ez * ez).sqrt();
-                *f = ((da - db).abs() < t) as u8;
+                let a2 = dx * dx + dy * dy + dz * dz;
+                let b2 = ex * ex + ey * ey + ez * ez;
+                // |da - db| < t  <=>  da^2 + db^2 - t^2 < 2 da db: one
+                // square root instead of two.
+                *f = (a2 + b2 - t2 < 2.0 * (a2 * b2).sqrt()) as u8;
             }
+            // Flags at and before i are stale from earlier rows but for i:
+            // every earlier one was cleared by its own row.
             self.flags[i] = 0;
-            let mut degree = 0;
-            for w in 0..words {
+            for w in i / 64..words {
                 let mut word = 0u64;
                 for byte in 0..8 {
                     let at = w * 64 + byte * 8;
@@ -106,9 +117,34 @@ impl CliqueFinder {
                     word |= (chunk.wrapping_mul(0x0102_0408_1020_4080) >> 56) << (8 * byte);
                 }
                 self.adjacency[i * words + w] = word;
-                degree += word.count_ones();
             }
-            self.degree[i] = degree;
+        }
+        // Mirror: block (J, I) |= transpose(block (I, J)) for I <= J.
+        let mut block = [0u64; 64];
+        for bi in 0..words {
+            for bj in bi..words {
+                for (r, row) in block.iter_mut().enumerate() {
+                    let i = bi * 64 + r;
+                    *row = if i < n {
+                        self.adjacency[i * words + bj]
+                    } else {
+                        0
+                    };
+                }
+                transpose64(&mut block);
+                for (r, &row) in block.iter().enumerate() {
+                    let j = bj * 64 + r;
+                    if j < n {
+                        self.adjacency[j * words + bi] |= row;
+                    }
+                }
+            }
+        }
+        for i in 0..n {
+            self.degree[i] = self.adjacency[i * words..(i + 1) * words]
+                .iter()
+                .map(|w| w.count_ones())
+                .sum();
         }
         // Seed: the best-connected match.
         let Some(seed) = (0..n).max_by_key(|&i| (self.degree[i], std::cmp::Reverse(i))) else {
@@ -143,10 +179,99 @@ impl CliqueFinder {
     }
 }
 
+/// Transposes a 64 x 64 bit matrix in place: bit c of row r goes to bit r
+/// of row c (recursive block swaps, Warren's Hacker's Delight 7-3, with
+/// the least significant bit as column 0).
+fn transpose64(a: &mut [u64; 64]) {
+    let mut j = 32;
+    let mut m = 0x0000_0000_FFFF_FFFFu64;
+    while j != 0 {
+        for k in 0..64 {
+            if k & j == 0 {
+                let t = ((a[k] >> j) ^ a[k + j]) & m;
+                a[k] ^= t << j;
+                a[k + j] ^= t;
+            }
+        }
+        j >>= 1;
+        m ^= m << j;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use nalgebra::{Isometry3, Point3};
+
+    #[test]
+    fn bit_transpose_moves_every_bit() {
+        let mut a = [0u64; 64];
+        for (r, row) in a.iter_mut().enumerate() {
+            *row = (r as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        }
+        let before = a;
+        transpose64(&mut a);
+        for (r, &row) in before.iter().enumerate() {
+            for (c, &col) in a.iter().enumerate() {
+                assert_eq!((col >> r) & 1, (row >> c) & 1, "r {r} c {c}");
+            }
+        }
+    }
+
+    #[test]
+    fn graph_and_clique_match_a_direct_computation() {
+        // 150 matches (three words, a partial one): a rigid set and noise.
+        let motion = Isometry3::new(Vector3::new(0.1, 0.0, -0.1), Vector3::new(0.0, 0.2, 0.05));
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for i in 0..150 {
+            let f = i as f64;
+            let p = Vector3::new(
+                (f * 0.77).sin() * 2.0,
+                (f * 0.31).cos(),
+                1.0 + (f * 0.17) % 3.0,
+            );
+            let q = (motion * Point3::from(p)).coords;
+            let noise = if i % 3 == 0 {
+                0.2 * (f * 1.3).sin()
+            } else {
+                0.01 * (f * 2.9).cos()
+            };
+            a.push(p);
+            b.push(q + Vector3::new(noise, -noise, 0.5 * noise));
+        }
+        let t = 0.05f32;
+        let consistent = |i: usize, j: usize| {
+            let d = |u: &Vector3<f64>, v: &Vector3<f64>| (u.cast::<f32>() - v.cast::<f32>()).norm();
+            i != j && (d(&a[i], &a[j]) - d(&b[i], &b[j])).abs() < t
+        };
+        let n = a.len();
+        let degree: Vec<usize> = (0..n)
+            .map(|i| (0..n).filter(|&j| consistent(i, j)).count())
+            .collect();
+        // The same greedy growth on the directly computed graph.
+        let seed = (0..n)
+            .max_by_key(|&i| (degree[i], std::cmp::Reverse(i)))
+            .expect("matches");
+        let mut expected = vec![seed];
+        let mut candidates: Vec<usize> = (0..n).filter(|&j| consistent(seed, j)).collect();
+        while let Some(&j) = candidates
+            .iter()
+            .fold(None, |best: Option<&usize>, j| match best {
+                Some(b) if degree[*j] <= degree[*b] => Some(b),
+                _ => Some(j),
+            })
+        {
+            expected.push(j);
+            candidates.retain(|&k| k != j && consistent(j, k));
+        }
+        let mut finder = CliqueFinder::default();
+        let mut clique = Vec::new();
+        finder.find(&a, &b, t as f64, &mut clique);
+        let found: Vec<usize> = finder.degree.iter().map(|&d| d as usize).collect();
+        assert_eq!(found, degree, "degrees");
+        assert_eq!(clique, expected);
+        assert!(clique.len() >= 90, "{} members", clique.len());
+    }
 
     #[test]
     fn finds_the_planted_inliers_among_outliers() {

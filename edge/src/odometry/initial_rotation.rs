@@ -16,6 +16,17 @@ use crate::vision::image::Gray;
 /// add cost and little information (about half the pixels of a 1/8 image).
 const MIN_GRADIENT: f32 = 6.0;
 
+/// A reference pixel used by the alignment.
+#[derive(Debug, Clone, Copy)]
+struct TemplatePixel {
+    /// Normalised image coordinates of its ray (x / z, y / z).
+    ray: [f32; 2],
+    /// Reference grey value.
+    value: f32,
+    /// Jacobian row of the intensity with respect to the rotation (1 x 3).
+    j: [f32; 3],
+}
+
 /// Precomputed reference data for one reference image.
 #[derive(Debug, Clone)]
 pub struct RotationTemplate {
@@ -24,8 +35,8 @@ pub struct RotationTemplate {
     /// Focal length and principal point at this scale.
     f: (f64, f64),
     c: (f64, f64),
-    /// Pixels used: index, reference value, Jacobian row (1 x 3).
-    pixels: Vec<(u32, f32, [f32; 3])>,
+    /// Pixels used.
+    pixels: Vec<TemplatePixel>,
     /// Inverse of the Gauss-Newton Hessian.
     h_inv: Matrix3<f64>,
     valid: bool,
@@ -71,8 +82,11 @@ impl RotationTemplate {
                 ];
                 let jv = Vector3::new(j[0] as f64, j[1] as f64, j[2] as f64);
                 h += jv * jv.transpose();
-                self.pixels
-                    .push(((y * w + x) as u32, img.at(x, y) as f32, j));
+                self.pixels.push(TemplatePixel {
+                    ray: [xn as f32, yn as f32],
+                    value: img.at(x, y) as f32,
+                    j,
+                });
             }
         }
         self.valid = self.pixels.len() > 50;
@@ -97,27 +111,32 @@ impl RotationTemplate {
         let mut r = initial;
         let mut rms = f64::INFINITY;
         let (w, h) = (self.width, self.height);
+        let (fx, fy) = (self.f.0 as f32, self.f.1 as f32);
+        let (cx, cy) = (self.c.0 as f32, self.c.1 as f32);
+        let (u_max, v_max) = ((w - 2) as f32, (h - 2) as f32);
         for _ in 0..iterations {
-            let m = r.matrix();
-            let mut b = Vector3::zeros();
+            // Single precision per pixel (the rays and warps of an 80 x 60
+            // image), double for the sums.
+            let m = r.matrix().cast::<f32>();
+            let mut b = Vector3::<f64>::zeros();
             let (mut sse, mut n) = (0.0f64, 0usize);
-            for &(idx, value, j) in &self.pixels {
-                let (x, y) = ((idx as usize % w) as f64, (idx as usize / w) as f64);
-                let d = Vector3::new((x - self.c.0) / self.f.0, (y - self.c.1) / self.f.1, 1.0);
-                let q = m * d;
+            for p in &self.pixels {
+                let q = m * Vector3::new(p.ray[0], p.ray[1], 1.0);
                 if q.z <= 0.1 {
                     continue;
                 }
-                let u = self.f.0 * q.x / q.z + self.c.0;
-                let v = self.f.1 * q.y / q.z + self.c.1;
-                if u < 1.0 || v < 1.0 || u > (w - 2) as f64 || v > (h - 2) as f64 {
+                let iz = 1.0 / q.z;
+                let u = fx * q.x * iz + cx;
+                let v = fy * q.y * iz + cy;
+                if u < 1.0 || v < 1.0 || u > u_max || v > v_max {
                     continue;
                 }
-                let e = current.sample(u as f32, v as f32) - value;
+                let e = current.sample(u, v) - p.value;
                 // Huber weight: a few moving or occluded pixels must not
                 // drag the estimate.
                 let wgt = if e.abs() < 20.0 { 1.0 } else { 20.0 / e.abs() };
-                b += Vector3::new(j[0] as f64, j[1] as f64, j[2] as f64) * (e * wgt) as f64;
+                let ew = (e * wgt) as f64;
+                b += Vector3::new(p.j[0] as f64, p.j[1] as f64, p.j[2] as f64) * ew;
                 sse += (e * e) as f64;
                 n += 1;
             }

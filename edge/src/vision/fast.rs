@@ -39,20 +39,99 @@ pub struct Corner {
     pub score: u16,
 }
 
-/// Whether a 16-bit circular mask has a run of at least 9 set bits.
-#[inline(always)]
-fn has_run_of_nine(mask: u16) -> bool {
+/// Whether a 16-bit circular mask has a run of at least 9 set bits
+/// (computed; [`RUN_OF_NINE`] holds the answers for every mask).
+const fn run_of_nine(mask: u16) -> bool {
     let m = mask as u32 | ((mask as u32) << 16);
     let mut r = m;
-    for s in 1..9 {
+    let mut s = 1;
+    while s < 9 {
         r &= m >> s;
+        s += 1;
     }
     r != 0
 }
 
+/// One bit per 16-bit mask: whether it has a circular run of 9 (8 KiB, in
+/// the L1 cache; built at compile time).
+static RUN_OF_NINE: [u64; 1024] = {
+    let mut table = [0u64; 1024];
+    let mut mask = 0usize;
+    while mask < 1 << 16 {
+        if run_of_nine(mask as u16) {
+            table[mask >> 6] |= 1 << (mask & 63);
+        }
+        mask += 1;
+    }
+    table
+};
+
+/// Whether a 16-bit circular mask has a run of at least 9 set bits.
+#[inline(always)]
+fn has_run_of_nine(mask: u16) -> bool {
+    (RUN_OF_NINE[mask as usize >> 6] >> (mask & 63)) & 1 != 0
+}
+
+/// Bright and dark bits of eight circle positions (one byte each) for the
+/// pixels of a block: bit j of `bright[x]` says `rows[j][x] > hi[x]`.
+#[inline(always)]
+fn block_masks(rows: &[&[u8]; 8], hi: &[u8], lo: &[u8], bright: &mut [u8], dark: &mut [u8]) {
+    if let (Ok(hi), Ok(lo), Ok(bright), Ok(dark)) = (
+        <&[u8; BLOCK]>::try_from(hi),
+        <&[u8; BLOCK]>::try_from(lo),
+        <&mut [u8; BLOCK]>::try_from(&mut *bright),
+        <&mut [u8; BLOCK]>::try_from(&mut *dark),
+    ) {
+        let rows: [&[u8; BLOCK]; 8] =
+            std::array::from_fn(|j| rows[j][..BLOCK].try_into().expect("a full block"));
+        block_masks_fixed(&rows, hi, lo, bright, dark);
+        return;
+    }
+    let n = bright.len();
+    for x in 0..n {
+        let (h_, l_) = (hi[x], lo[x]);
+        let (mut b, mut k) = (0u8, 0u8);
+        for (j, row) in rows.iter().enumerate() {
+            let v = row[x];
+            b |= ((v > h_) as u8) << j;
+            k |= ((v < l_) as u8) << j;
+        }
+        bright[x] = b;
+        dark[x] = k;
+    }
+}
+
+/// [`block_masks`] on a full block: fixed sizes, so it compiles to a few
+/// vector instructions per circle position.
+#[inline(always)]
+fn block_masks_fixed(
+    rows: &[&[u8; BLOCK]; 8],
+    hi: &[u8; BLOCK],
+    lo: &[u8; BLOCK],
+    bright: &mut [u8; BLOCK],
+    dark: &mut [u8; BLOCK],
+) {
+    let mut b = [0u8; BLOCK];
+    let mut k = [0u8; BLOCK];
+    for (j, row) in rows.iter().enumerate() {
+        for x in 0..BLOCK {
+            b[x] |= ((row[x] > hi[x]) as u8) << j;
+            k[x] |= ((row[x] < lo[x]) as u8) << j;
+        }
+    }
+    *bright = b;
+    *dark = k;
+}
+
 /// Detects FAST-9 corners of `img` at least `border` pixels from the edge,
 /// keeps local maxima of the score (3x3), and appends them to `out`.
-/// `scores` is scratch space (resized to the image).
+/// `scores` is scratch space: all zero (as a new vector is, and as this
+/// function leaves it), grown to the image if smaller.
+///
+/// Per row: a vectorised test of the four compass positions (a 9-arc holds
+/// two neighbouring ones) marks the candidates; the full 16-position masks
+/// are built, vectorised, only in 16-pixel blocks holding a candidate; a
+/// table says which masks hold a 9-arc.
 pub fn detect_into(
     img: &Gray,
     threshold: u8,
@@ -62,75 +141,70 @@ pub fn detect_into(
 ) {
     let (w, h) = (img.width, img.height);
     let border = border.max(3);
-    scores.clear();
-    scores.resize(w * h, 0);
+    if scores.len() < w * h {
+        scores.resize(w * h, 0);
+    }
+    debug_assert!(scores.iter().all(|&s| s == 0), "scores must come in zeroed");
     if w <= 2 * border || h <= 2 * border {
         return;
     }
     let n = w - 2 * border;
     let start = out.len();
-    // Row buffers: thresholds and the 16-bit bright/dark masks of every
-    // pixel, built one circle position at a time so the loops vectorise.
     let mut hi = [0u8; MAX_ROW];
     let mut lo = [0u8; MAX_ROW];
-    // Bright/dark bits of circle positions 0-7 and 8-15 as bytes: 16 lanes
-    // per SSE2 operation instead of 8.
+    // Bright/dark bits of circle positions 0-7 and 8-15 as bytes.
     let mut masks = [[0u8; MAX_ROW]; 4];
     let mut candidate = [0u8; MAX_ROW];
     assert!(n <= MAX_ROW, "image rows wider than {MAX_ROW} pixels");
     let (hi, lo, candidate) = (&mut hi[..n], &mut lo[..n], &mut candidate[..n]);
     let d = &img.data;
+    // Offsets of the circle from a pixel's index.
+    let offsets: [isize; 16] = std::array::from_fn(|i| CIRCLE[i].1 * w as isize + CIRCLE[i].0);
     for y in border..h - border {
-        let centre = &d[y * w + border..y * w + border + n];
+        let row0 = y * w + border;
+        let centre = &d[row0..row0 + n];
         for ((h_, l_), &c) in hi.iter_mut().zip(lo.iter_mut()).zip(centre) {
             *h_ = c.saturating_add(threshold);
             *l_ = c.saturating_sub(threshold);
         }
-        let [b_lo, b_hi, d_lo, d_hi] = &mut masks;
-        // Eight circle positions per pass (one mask byte): each mask row is
-        // written once per row instead of once per position.
-        let start = |i: usize| {
-            let (dx, dy) = CIRCLE[i];
-            ((y as isize + dy) as usize) * w + (border as isize + dx) as usize
+        let circle_row = |i: usize| {
+            let s0 = row0.wrapping_add_signed(offsets[i]);
+            &d[s0..s0 + n]
         };
-        for half in 0..2 {
-            let i0 = 8 * half;
-            let src: [&[u8]; 8] = std::array::from_fn(|j| {
-                let s0 = start(i0 + j);
-                &d[s0..s0 + n]
-            });
-            let (bm, dm) = if half == 0 {
-                (&mut b_lo[..n], &mut d_lo[..n])
-            } else {
-                (&mut b_hi[..n], &mut d_hi[..n])
-            };
-            for x in 0..n {
-                let (h_, l_) = (hi[x], lo[x]);
-                let (mut b, mut k) = (0u8, 0u8);
-                for (j, row) in src.iter().enumerate() {
-                    let v = row[x];
-                    b |= ((v > h_) as u8).wrapping_neg() & (1 << j);
-                    k |= ((v < l_) as u8).wrapping_neg() & (1 << j);
-                }
-                bm[x] = b;
-                dm[x] = k;
+        // Candidates: one of positions {0, 8} and one of {4, 12} on the
+        // same side.
+        let (p0, p4, p8, p12) = (circle_row(0), circle_row(4), circle_row(8), circle_row(12));
+        for x in 0..n {
+            let (h_, l_) = (hi[x], lo[x]);
+            let bright = ((p0[x] > h_) | (p8[x] > h_)) & ((p4[x] > h_) | (p12[x] > h_));
+            let dark = ((p0[x] < l_) | (p8[x] < l_)) & ((p4[x] < l_) | (p12[x] < l_));
+            candidate[x] = (bright | dark) as u8;
+        }
+        let [b_lo, b_hi, d_lo, d_hi] = &mut masks;
+        let halves: [[&[u8]; 8]; 2] =
+            std::array::from_fn(|half| std::array::from_fn(|j| circle_row(8 * half + j)));
+        for b0 in (0..n).step_by(BLOCK) {
+            let b1 = (b0 + BLOCK).min(n);
+            let block = &candidate[b0..b1];
+            if block.len() == BLOCK && u128::from_ne_bytes(block.try_into().expect("16 bytes")) == 0
+            {
+                continue;
+            }
+            for (half, (bm, dm)) in [(&mut *b_lo, &mut *d_lo), (&mut *b_hi, &mut *d_hi)]
+                .into_iter()
+                .enumerate()
+            {
+                let rows: [&[u8]; 8] = std::array::from_fn(|j| &halves[half][j][b0..b1]);
+                block_masks(
+                    &rows,
+                    &hi[b0..b1],
+                    &lo[b0..b1],
+                    &mut bm[b0..b1],
+                    &mut dm[b0..b1],
+                );
             }
         }
-        // Necessary for a 9-arc: one of positions {0, 8} and one of {4, 12}
-        // (bit 0 and 4 of either byte). Vectorised pre-filter.
-        for ((((c, &bl), &bh), &dl), &dh) in candidate
-            .iter_mut()
-            .zip(&b_lo[..n])
-            .zip(&b_hi[..n])
-            .zip(&d_lo[..n])
-            .zip(&d_hi[..n])
-        {
-            let b = bl | bh;
-            let k = dl | dh;
-            *c = (((b & 0x01) != 0) & ((b & 0x10) != 0)) as u8
-                | (((k & 0x01) != 0) & ((k & 0x10) != 0)) as u8;
-        }
-        let score_row = &mut scores[y * w + border..y * w + border + n];
+        let score_row = &mut scores[row0..row0 + n];
         // Skip runs of non-candidates eight at a time.
         let mut x = 0;
         while x < n {
@@ -156,15 +230,13 @@ pub fn detect_into(
                 continue;
             };
             // Score: summed excess over the threshold on the winning side.
+            let k = row0 + x;
             let c = centre[x] as i32;
             let t = threshold as i32;
             let mut score = 0i32;
-            for (i, &(dx, dy)) in CIRCLE.iter().enumerate() {
+            for (i, &off) in offsets.iter().enumerate() {
                 if mask & (1 << i) != 0 {
-                    let v = d
-                        [((y as isize + dy) as usize) * w + (border + x).wrapping_add_signed(dx)]
-                        as i32;
-                    score += (v - c).abs() - t;
+                    score += (d[k.wrapping_add_signed(off)] as i32 - c).abs() - t;
                 }
             }
             let s = (score.max(0) as u32 + 1).min(u16::MAX as u32) as u16;
@@ -178,20 +250,31 @@ pub fn detect_into(
     }
     // Non-maximum suppression over the scored pixels only: strict maximum
     // over earlier neighbours, >= over later ones, so plateaus keep one.
-    let mut kept = start;
-    for i in start..out.len() {
-        let c = out[i];
+    // A suppressed corner's score becomes 0 (kept ones are at least 1).
+    for c in &mut out[start..] {
         let k = c.y as usize * w + c.x as usize;
         let s = c.score;
         let before = [k - w - 1, k - w, k - w + 1, k - 1];
         let after = [k + 1, k + w - 1, k + w, k + w + 1];
-        if before.iter().all(|&j| s > scores[j]) && after.iter().all(|&j| s >= scores[j]) {
+        if !(before.iter().all(|&j| s > scores[j]) && after.iter().all(|&j| s >= scores[j])) {
+            c.score = 0;
+        }
+    }
+    // Compact, and zero the scores again (cheaper than clearing the image).
+    let mut kept = start;
+    for i in start..out.len() {
+        let c = out[i];
+        scores[c.y as usize * w + c.x as usize] = 0;
+        if c.score != 0 {
             out[kept] = c;
             kept += 1;
         }
     }
     out.truncate(kept);
 }
+
+/// Pixels per block of the full-mask pass (one SSE2 register of bytes).
+const BLOCK: usize = 16;
 
 /// Widest image row the detector handles (stack buffers), pixels.
 const MAX_ROW: usize = 2048;
@@ -338,6 +421,97 @@ mod tests {
         assert!(has_run_of_nine(0b1111_0000_0001_1111));
         assert!(!has_run_of_nine(0b0111_0000_0001_1111));
         assert!(has_run_of_nine(0x01FF));
+        // The table says what a plain circular scan says, for every mask.
+        for mask in 0..=u16::MAX {
+            let scan = (0..16).any(|s| (0..9).all(|i| mask & (1 << ((s + i) % 16)) != 0));
+            assert_eq!(has_run_of_nine(mask), scan, "mask {mask:016b}");
+        }
+    }
+
+    /// FAST-9 as defined, pixel by pixel: the detector must agree exactly.
+    fn reference_detect(img: &Gray, threshold: u8, border: usize) -> Vec<Corner> {
+        let (w, h) = (img.width, img.height);
+        let mut scores = vec![0u16; w * h];
+        let mut found = Vec::new();
+        for y in border..h - border {
+            for x in border..w - border {
+                let c = img.at(x, y) as i32;
+                let t = threshold as i32;
+                let ring: Vec<i32> = CIRCLE
+                    .iter()
+                    .map(|&(dx, dy)| {
+                        img.at((x as isize + dx) as usize, (y as isize + dy) as usize) as i32
+                    })
+                    .collect();
+                let side = |bright: bool| -> u16 {
+                    (0..16)
+                        .filter(|&i| {
+                            let v = ring[i];
+                            if bright {
+                                v > (c + t).min(255)
+                            } else {
+                                v < (c - t).max(0)
+                            }
+                        })
+                        .fold(0, |m, i| m | 1 << i)
+                };
+                let arc = |m: u16| (0..16).any(|s| (0..9).all(|i| m & (1 << ((s + i) % 16)) != 0));
+                let (bm, dm) = (side(true), side(false));
+                let mask = if arc(bm) {
+                    bm
+                } else if arc(dm) {
+                    dm
+                } else {
+                    continue;
+                };
+                let score: i32 = (0..16)
+                    .filter(|&i| mask & (1 << i) != 0)
+                    .map(|i| (ring[i] - c).abs() - t)
+                    .sum();
+                let s = (score.max(0) as u32 + 1).min(u16::MAX as u32) as u16;
+                scores[y * w + x] = s;
+                found.push(Corner {
+                    x: x as u16,
+                    y: y as u16,
+                    score: s,
+                });
+            }
+        }
+        found
+            .into_iter()
+            .filter(|c| {
+                let k = c.y as usize * w + c.x as usize;
+                [k - w - 1, k - w, k - w + 1, k - 1]
+                    .iter()
+                    .all(|&j| c.score > scores[j])
+                    && [k + 1, k + w - 1, k + w, k + w + 1]
+                        .iter()
+                        .all(|&j| c.score >= scores[j])
+            })
+            .collect()
+    }
+
+    #[test]
+    fn detector_agrees_with_the_definition_on_texture() {
+        // Blocky texture with noise (corners of many sizes and contrasts),
+        // widths that leave partial 16-pixel blocks.
+        for (w, h) in [(101usize, 67usize), (64, 48), (37, 29)] {
+            let mut g = Gray::new(w, h);
+            for y in 0..h {
+                for x in 0..w {
+                    let block = ((x / 5) * 31 + (y / 4) * 17) % 7;
+                    let noise = (x * 7919 + y * 104729) % 23;
+                    g.data[y * w + x] = (block * 30 + noise) as u8;
+                }
+            }
+            for threshold in [5u8, 12, 25, 60] {
+                let (mut scores, mut out) = (Vec::new(), Vec::new());
+                detect_into(&g, threshold, 4, &mut scores, &mut out);
+                let expected = reference_detect(&g, threshold, 4);
+                assert!(!expected.is_empty() || threshold == 60);
+                assert_eq!(out, expected, "{w}x{h} threshold {threshold}");
+            }
+        }
     }
 
     #[test]

@@ -49,20 +49,48 @@ impl Gray {
 /// used).
 pub fn gray_from_rgb_into(rgb: &[u8], out: &mut Gray) {
     debug_assert_eq!(rgb.len(), 3 * out.data.len());
-    for (g, px) in out.data.iter_mut().zip(rgb.chunks_exact(3)) {
-        *g = ((px[0] as u16 + px[1] as u16 + px[2] as u16) / 3) as u8;
+    // x / 3 as (x * 21846) >> 16, exact for every sum up to 3 x 255
+    // (tested), in blocks of 16 pixels so the loop vectorises.
+    let grey = |p: &[u8]| (((p[0] as u32 + p[1] as u32 + p[2] as u32) * 21846) >> 16) as u8;
+    let mut blocks = out.data.chunks_exact_mut(16);
+    let mut pixels = rgb.chunks_exact(48);
+    for (g, p) in (&mut blocks).zip(&mut pixels) {
+        for i in 0..16 {
+            g[i] = grey(&p[3 * i..3 * i + 3]);
+        }
+    }
+    for (g, p) in blocks
+        .into_remainder()
+        .iter_mut()
+        .zip(pixels.remainder().chunks_exact(3))
+    {
+        *g = grey(p);
     }
 }
 
-/// Horizontal 5-tap [1 4 6 4 1] sums of one row at columns `x0, x0 + step,
-/// ...` (clamped borders), written to `out` (u16: at most 16 x 255).
+/// Vertical 5-tap [1 4 6 4 1] sums of five image rows into one row of
+/// `u16` (at most 16 x 255 = 4080).
 #[inline]
-fn row_taps(row: &[u8], step: usize, out: &mut [u16]) {
+fn column_taps(rows: [&[u8]; 5], out: &mut [u16]) {
+    let [a, b, c, d, e] = rows;
+    let n = out.len();
+    let (a, b, c, d, e) = (&a[..n], &b[..n], &c[..n], &d[..n], &e[..n]);
+    for i in 0..n {
+        out[i] = a[i] as u16 + 4 * (b[i] as u16 + d[i] as u16) + 6 * c[i] as u16 + e[i] as u16;
+    }
+}
+
+/// Horizontal 5-tap pass over a row of vertical sums at columns `0, step,
+/// 2 step, ...` (clamped borders), rounded to 8 bits: ((a + 4b + 6c + 4d +
+/// e) + 128) >> 8. Fits `u16` throughout: at most 16 x 4080 + 128 = 65408.
+#[inline]
+fn row_taps(row: &[u16], step: usize, out: &mut [u8]) {
     let w = row.len();
-    let px = |x: isize| row[x.clamp(0, w as isize - 1) as usize] as u16;
+    let round = |s: u16| ((s + 128) >> 8) as u8;
+    let px = |x: isize| row[x.clamp(0, w as isize - 1) as usize];
     let edge = |x: usize| {
         let x = x as isize;
-        px(x - 2) + 4 * px(x - 1) + 6 * px(x) + 4 * px(x + 1) + px(x + 2)
+        round(px(x - 2) + 4 * (px(x - 1) + px(x + 1)) + 6 * px(x) + px(x + 2))
     };
     // Interior outputs: every tap inside the row, no clamping, so the loop
     // vectorises (the borders are two pixels each side).
@@ -76,40 +104,23 @@ fn row_taps(row: &[u8], step: usize, out: &mut [u16]) {
     for (i, o) in out.iter_mut().enumerate().take(first) {
         *o = edge(i * step);
     }
-    if step == 1 && last > first {
-        let (a, b, c, d, e) = (
-            &row[first - 2..],
-            &row[first - 1..],
-            &row[first..],
-            &row[first + 1..],
-            &row[first + 2..],
-        );
-        for (j, o) in out[first..last].iter_mut().enumerate() {
-            *o = a[j] as u16 + 4 * b[j] as u16 + 6 * c[j] as u16 + 4 * d[j] as u16 + e[j] as u16;
-        }
-    } else {
-        for (i, o) in out.iter_mut().enumerate().take(last).skip(first) {
-            let x = i * step;
-            *o = row[x - 2] as u16
-                + 4 * row[x - 1] as u16
-                + 6 * row[x] as u16
-                + 4 * row[x + 1] as u16
-                + row[x + 2] as u16;
+    if last > first {
+        let m = last - first;
+        let base = first * step - 2;
+        if step == 1 {
+            let t = &row[base..base + m + 4];
+            for (j, o) in out[first..last].iter_mut().enumerate() {
+                *o = round(t[j] + 4 * (t[j + 1] + t[j + 3]) + 6 * t[j + 2] + t[j + 4]);
+            }
+        } else {
+            for (j, o) in out[first..last].iter_mut().enumerate() {
+                let t = &row[base + j * step..base + j * step + 5];
+                *o = round(t[0] + 4 * (t[1] + t[3]) + 6 * t[2] + t[4]);
+            }
         }
     }
     for (i, o) in out.iter_mut().enumerate().skip(last.max(first)) {
         *o = edge(i * step);
-    }
-}
-
-/// Vertical 5-tap pass over five rows of horizontal sums into one output
-/// row: ((a + 4b + 6c + 4d + e) + 128) >> 8 (fits u16: at most 65280 + 128).
-#[inline]
-fn column_taps(rows: [&[u16]; 5], out: &mut [u8]) {
-    let [a, b, c, d, e] = rows;
-    for (i, o) in out.iter_mut().enumerate() {
-        let s = a[i] + 4 * b[i] + 6 * c[i] + 4 * d[i] + e[i];
-        *o = ((s as u32 + 128) >> 8) as u8;
     }
 }
 
@@ -129,24 +140,20 @@ fn blur_step_into(src: &Gray, step: usize, tmp: &mut Vec<u16>, dst: &mut Gray) {
     let (w, h) = (src.width, src.height);
     let (ow, oh) = (dst.width, dst.height);
     debug_assert!(ow * step < w + step && oh * step < h + step);
-    tmp.resize(ow * h, 0);
-    for y in 0..h {
-        row_taps(
-            &src.data[y * w..(y + 1) * w],
-            step,
-            &mut tmp[y * ow..(y + 1) * ow],
-        );
-    }
+    // Vertical pass first, one output row at a time: only the rows the
+    // output samples are summed, and the sums stay in one cached row.
+    tmp.resize(w, 0);
     let row = |y: isize| {
         let y = y.clamp(0, h as isize - 1) as usize;
-        &tmp[y * ow..(y + 1) * ow]
+        &src.data[y * w..(y + 1) * w]
     };
     for oy in 0..oh {
         let y = (oy * step) as isize;
         column_taps(
             [row(y - 2), row(y - 1), row(y), row(y + 1), row(y + 2)],
-            &mut dst.data[oy * ow..(oy + 1) * ow],
+            &mut tmp[..w],
         );
+        row_taps(&tmp[..w], step, &mut dst.data[oy * ow..(oy + 1) * ow]);
     }
 }
 
@@ -195,6 +202,52 @@ mod tests {
     use super::*;
 
     #[test]
+    fn grey_is_the_mean_of_the_channels_rounded_down() {
+        // Every channel sum, and a width that leaves a remainder block.
+        let rgb: Vec<u8> = (0..3 * 800usize)
+            .map(|i| ((i * 37 + i / 3 * 11) % 256) as u8)
+            .collect();
+        let mut g = Gray::new(40, 20);
+        gray_from_rgb_into(&rgb, &mut g);
+        for (i, &v) in g.data.iter().enumerate() {
+            let s = rgb[3 * i] as u32 + rgb[3 * i + 1] as u32 + rgb[3 * i + 2] as u32;
+            assert_eq!(v as u32, s / 3, "pixel {i}");
+        }
+        for s in 0..=765u32 {
+            assert_eq!((s * 21846) >> 16, s / 3);
+        }
+    }
+
+    #[test]
+    fn blur_equals_the_clamped_two_dimensional_definition() {
+        let (w, h) = (37usize, 23usize);
+        let mut img = Gray::new(w, h);
+        for (i, v) in img.data.iter_mut().enumerate() {
+            *v = ((i * 7919 + 31) % 256) as u8;
+        }
+        let (mut tmp, mut out) = (Vec::new(), Gray::new(w, h));
+        blur_into(&img, &mut tmp, &mut out);
+        let k = [1u32, 4, 6, 4, 1];
+        let at = |x: isize, y: isize| {
+            img.at(
+                x.clamp(0, w as isize - 1) as usize,
+                y.clamp(0, h as isize - 1) as usize,
+            ) as u32
+        };
+        for y in 0..h as isize {
+            for x in 0..w as isize {
+                let mut sum = 0;
+                for (j, kj) in k.iter().enumerate() {
+                    for (i, ki) in k.iter().enumerate() {
+                        sum += kj * ki * at(x + i as isize - 2, y + j as isize - 2);
+                    }
+                }
+                assert_eq!(out.at(x as usize, y as usize) as u32, (sum + 128) >> 8);
+            }
+        }
+    }
+
+    #[test]
     fn blur_keeps_flat_images_flat_and_smooths_an_impulse() {
         let mut img = Gray::new(20, 10);
         img.data.fill(100);
@@ -213,18 +266,16 @@ mod tests {
     #[test]
     fn row_taps_match_the_clamped_definition() {
         for w in [1usize, 2, 3, 4, 5, 8, 17, 64] {
-            let row: Vec<u8> = (0..w).map(|i| ((i * 97 + 13) % 256) as u8).collect();
+            // Vertical sums up to their largest, 16 x 255.
+            let row: Vec<u16> = (0..w).map(|i| ((i * 977 + 13) % 4081) as u16).collect();
             for step in [1usize, 2] {
-                let mut out = vec![0u16; w.div_ceil(step)];
+                let mut out = vec![0u8; w.div_ceil(step)];
                 row_taps(&row, step, &mut out);
-                let px = |x: isize| row[x.clamp(0, w as isize - 1) as usize] as u16;
+                let px = |x: isize| row[x.clamp(0, w as isize - 1) as usize] as u32;
                 for (i, &o) in out.iter().enumerate() {
                     let x = (i * step) as isize;
-                    assert_eq!(
-                        o,
-                        px(x - 2) + 4 * px(x - 1) + 6 * px(x) + 4 * px(x + 1) + px(x + 2),
-                        "w {w} step {step} i {i}"
-                    );
+                    let sum = px(x - 2) + 4 * px(x - 1) + 6 * px(x) + 4 * px(x + 1) + px(x + 2);
+                    assert_eq!(o as u32, (sum + 128) >> 8, "w {w} step {step} i {i}");
                 }
             }
         }
