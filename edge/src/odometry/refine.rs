@@ -7,8 +7,7 @@
 //! applied on the left, `M <- exp(delta) M`, `delta = (v, omega)`.
 
 use nalgebra::{
-    Isometry3, Matrix2x3, Matrix3, Matrix6, Rotation3, SMatrix, Translation3, UnitQuaternion,
-    Vector2, Vector3, Vector6,
+    Isometry3, Matrix6, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3, Vector6,
 };
 
 /// One matched feature pair.
@@ -42,22 +41,15 @@ impl Pinhole {
         )
     }
 
+    /// The two rows of d(pixel)/d(point) of the projection at `p`.
     #[inline]
-    fn jacobian(&self, p: &Vector3<f64>) -> Matrix2x3<f64> {
+    fn jacobian_rows(&self, p: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
         let iz = 1.0 / p.z;
-        Matrix2x3::new(
-            self.f.0 * iz,
-            0.0,
-            -self.f.0 * p.x * iz * iz,
-            0.0,
-            self.f.1 * iz,
-            -self.f.1 * p.y * iz * iz,
+        (
+            Vector3::new(self.f.0 * iz, 0.0, -self.f.0 * p.x * iz * iz),
+            Vector3::new(0.0, self.f.1 * iz, -self.f.1 * p.y * iz * iz),
         )
     }
-}
-
-fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
 /// The two reprojection errors of a correspondence, pixels (forward,
@@ -108,41 +100,60 @@ pub fn refine(
     iterations: usize,
 ) -> bool {
     for _ in 0..iterations {
-        let mut h = Matrix6::<f64>::zeros();
-        let mut g = Vector6::<f64>::zeros();
-        let r_inv = m.rotation.inverse().to_rotation_matrix();
-        let r_inv = r_inv.matrix();
+        // Normal equations from explicit Jacobian rows (21 upper-triangle
+        // entries of H): for a perturbation exp(delta) M, a forward point
+        // x = M p moves by v + omega x x, so a projection row a = d(pixel)/dx
+        // gives [a, x x a]; the backward point y = M^-1 c moves by
+        // -R^T (v + omega x c), so with e = R a the row is [-e, e x c].
+        let mut upper = [0.0f64; 21];
+        let mut g = [0.0f64; 6];
+        let r = m.rotation.to_rotation_matrix();
+        let r = r.matrix();
+        let mut add = |j: [f64; 6], e: f64, w: f64| {
+            let mut k = 0;
+            for a in 0..6 {
+                let wa = w * j[a];
+                g[a] += wa * e;
+                for &jb in &j[a..] {
+                    upper[k] += wa * jb;
+                    k += 1;
+                }
+            }
+        };
         for &i in inliers {
             let c = &corr[i];
             let x = (*m * nalgebra::Point3::from(c.ref_point)).coords;
             if x.z > 1e-3 {
                 let e = cam.project(&x) - c.cur_px;
-                let jp = cam.jacobian(&x);
-                let mut jx = SMatrix::<f64, 3, 6>::zeros();
-                jx.fixed_view_mut::<3, 3>(0, 0)
-                    .copy_from(&Matrix3::identity());
-                jx.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(&x)));
-                let j = jp * jx;
                 let w = huber(e.norm());
-                h += j.transpose() * j * w;
-                g += j.transpose() * e * w;
+                let (du, dv) = cam.jacobian_rows(&x);
+                let (ru, rv) = (x.cross(&du), x.cross(&dv));
+                add([du.x, du.y, du.z, ru.x, ru.y, ru.z], e.x, w);
+                add([dv.x, dv.y, dv.z, rv.x, rv.y, rv.z], e.y, w);
             }
             let y = m
                 .inverse_transform_point(&nalgebra::Point3::from(c.cur_point))
                 .coords;
             if y.z > 1e-3 {
                 let e = cam.project(&y) - c.ref_px;
-                let jp = cam.jacobian(&y);
-                let mut jy = SMatrix::<f64, 3, 6>::zeros();
-                jy.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-r_inv));
-                jy.fixed_view_mut::<3, 3>(0, 3)
-                    .copy_from(&(r_inv * skew(&c.cur_point)));
-                let j = jp * jy;
                 let w = huber(e.norm());
-                h += j.transpose() * j * w;
-                g += j.transpose() * e * w;
+                let (du, dv) = cam.jacobian_rows(&y);
+                let (eu, ev) = (r * du, r * dv);
+                let (ru, rv) = (eu.cross(&c.cur_point), ev.cross(&c.cur_point));
+                add([-eu.x, -eu.y, -eu.z, ru.x, ru.y, ru.z], e.x, w);
+                add([-ev.x, -ev.y, -ev.z, rv.x, rv.y, rv.z], e.y, w);
             }
         }
+        let mut h = Matrix6::<f64>::zeros();
+        let mut k = 0;
+        for a in 0..6 {
+            for b in a..6 {
+                h[(a, b)] = upper[k];
+                h[(b, a)] = upper[k];
+                k += 1;
+            }
+        }
+        let g = Vector6::from(g);
         let Some(chol) = h.cholesky() else {
             return false;
         };

@@ -205,47 +205,44 @@ pub fn detect_into(
             }
         }
         let score_row = &mut scores[row0..row0 + n];
-        // Skip runs of non-candidates eight at a time.
-        let mut x = 0;
-        while x < n {
-            if x + 8 <= n
-                && u64::from_ne_bytes(candidate[x..x + 8].try_into().expect("8 bytes")) == 0
-            {
-                x += 8;
-                continue;
+        let t = threshold as i32;
+        // Visit the candidates through a bit set, 64 pixels per word, and
+        // score without branches: on real images which pixels pass is
+        // unpredictable, and mispredictions cost more than the arithmetic.
+        for x0 in (0..n).step_by(64) {
+            let mut bits = 0u64;
+            for (byte, chunk) in candidate[x0..(x0 + 64).min(n)].chunks(8).enumerate() {
+                let mut eight = [0u8; 8];
+                eight[..chunk.len()].copy_from_slice(chunk);
+                bits |= (u64::from_le_bytes(eight).wrapping_mul(0x0102_0408_1020_4080) >> 56)
+                    << (8 * byte);
             }
-            let here = x;
-            x += 1;
-            if candidate[here] == 0 {
-                continue;
-            }
-            let x = here;
-            let bm = b_lo[x] as u16 | (b_hi[x] as u16) << 8;
-            let dm = d_lo[x] as u16 | (d_hi[x] as u16) << 8;
-            let mask = if has_run_of_nine(bm) {
-                bm
-            } else if has_run_of_nine(dm) {
-                dm
-            } else {
-                continue;
-            };
-            // Score: summed excess over the threshold on the winning side.
-            let k = row0 + x;
-            let c = centre[x] as i32;
-            let t = threshold as i32;
-            let mut score = 0i32;
-            for (i, &off) in offsets.iter().enumerate() {
-                if mask & (1 << i) != 0 {
-                    score += (d[k.wrapping_add_signed(off)] as i32 - c).abs() - t;
+            while bits != 0 {
+                let x = x0 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let bm = b_lo[x] as u16 | (b_hi[x] as u16) << 8;
+                let dm = d_lo[x] as u16 | (d_hi[x] as u16) << 8;
+                let bright = has_run_of_nine(bm);
+                if !(bright || has_run_of_nine(dm)) {
+                    continue;
                 }
+                let mask = if bright { bm } else { dm };
+                // Score: summed excess over the threshold on the winning side.
+                let k = row0 + x;
+                let c = centre[x] as i32;
+                let mut score = 0i32;
+                for (i, &off) in offsets.iter().enumerate() {
+                    let on = ((mask >> i) & 1) as i32;
+                    score += on * ((d[k.wrapping_add_signed(off)] as i32 - c).abs() - t);
+                }
+                let s = (score.max(0) as u32 + 1).min(u16::MAX as u32) as u16;
+                score_row[x] = s;
+                out.push(Corner {
+                    x: (border + x) as u16,
+                    y: y as u16,
+                    score: s,
+                });
             }
-            let s = (score.max(0) as u32 + 1).min(u16::MAX as u32) as u16;
-            score_row[x] = s;
-            out.push(Corner {
-                x: (border + x) as u16,
-                y: y as u16,
-                score: s,
-            });
         }
     }
     // Non-maximum suppression over the scored pixels only: strict maximum
