@@ -1,6 +1,6 @@
 //! Criterion benchmarks of the odometry's stages on two real frames of the
 //! shared TUM fr1/rpy excerpt (`../shared/data/tum-fr1-rpy`), one core:
-//! pyramid, FAST, features (FAST + buckets + depth + descriptors), the
+//! grey conversion, pyramid, FAST, features (FAST + buckets + depth + descriptors), the
 //! initial rotation, and the whole step (match, clique, Horn, refinement);
 //! and on synthetic matches: the clique, Horn and the refinement.
 //!
