@@ -8,6 +8,8 @@
 
 use nalgebra::Vector3;
 
+use crate::vision::bits::pack_flags;
+
 /// The consistency graph and the greedy clique search.
 #[derive(Debug, Clone, Default)]
 pub struct CliqueFinder {
@@ -77,8 +79,7 @@ impl CliqueFinder {
         self.degree.resize(n, 0);
         // Pairwise distances in single precision, structure of arrays: for
         // each match, a vectorised pass over the later ones gives a row of
-        // 0/1 flags, packed eight at a time into the adjacency bits (a
-        // multiply gathers the low bit of eight bytes). That is the upper
+        // 0/1 flags, packed into the adjacency bits. That is the upper
         // triangle; 64 x 64 bit-block transposes mirror it.
         let t2 = (threshold_m * threshold_m) as f32;
         self.flags.clear();
@@ -109,14 +110,7 @@ impl CliqueFinder {
             // every earlier one was cleared by its own row.
             self.flags[i] = 0;
             for w in i / 64..words {
-                let mut word = 0u64;
-                for byte in 0..8 {
-                    let at = w * 64 + byte * 8;
-                    let chunk =
-                        u64::from_le_bytes(self.flags[at..at + 8].try_into().expect("8 bytes"));
-                    word |= (chunk.wrapping_mul(0x0102_0408_1020_4080) >> 56) << (8 * byte);
-                }
-                self.adjacency[i * words + w] = word;
+                self.adjacency[i * words + w] = pack_flags(&self.flags[w * 64..(w + 1) * 64]);
             }
         }
         // Mirror: block (J, I) |= transpose(block (I, J)) for I <= J.

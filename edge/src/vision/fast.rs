@@ -6,6 +6,7 @@
 //! circle are all brighter than centre + t or all darker than centre - t.
 //! Score: the summed excess over the threshold of the winning side.
 
+use super::bits::pack_flags;
 use super::image::Gray;
 
 /// The radius-3 Bresenham circle, clockwise from the top.
@@ -207,16 +208,10 @@ pub fn detect_into(
         let score_row = &mut scores[row0..row0 + n];
         let t = threshold as i32;
         // Visit the candidates through a bit set, 64 pixels per word, and
-        // score without branches: on real images which pixels pass is
-        // unpredictable, and mispredictions cost more than the arithmetic.
+        // score without a branch per circle position: on real images those
+        // are unpredictable, and mispredictions cost more than arithmetic.
         for x0 in (0..n).step_by(64) {
-            let mut bits = 0u64;
-            for (byte, chunk) in candidate[x0..(x0 + 64).min(n)].chunks(8).enumerate() {
-                let mut eight = [0u8; 8];
-                eight[..chunk.len()].copy_from_slice(chunk);
-                bits |= (u64::from_le_bytes(eight).wrapping_mul(0x0102_0408_1020_4080) >> 56)
-                    << (8 * byte);
-            }
+            let mut bits = pack_flags(&candidate[x0..(x0 + 64).min(n)]);
             while bits != 0 {
                 let x = x0 + bits.trailing_zeros() as usize;
                 bits &= bits - 1;

@@ -5,6 +5,7 @@
 //! at integer coordinates. Level `l` of a pyramid has pixel (x, y) at level-0
 //! position (x 2^l, y 2^l).
 
+pub mod bits;
 pub mod descriptor;
 pub mod fast;
 pub mod image;
