@@ -424,8 +424,6 @@ fn the_live_loop_allocates_nothing_per_frame_after_warm_up() {
             t_s: t,
             out: &out,
             felt,
-            walked_m: 0.0,
-            shortest_m: 1.0,
         };
         assert!(observer.frame(&frame).is_continue());
         out.path_cost_m.is_some() as usize

@@ -1,7 +1,9 @@
 //! Faults the wearable must survive, in the closed loop (issue 7): frames
 //! dropped or late, a burst of blurred frames, the vest unplugged mid-walk
 //! (a real pseudo-terminal). Whatever happens, the walker is never told
-//! Straight toward an obstacle, nor Straight while the system is unsure.
+//! Straight while the system is unsure (tracking lost, no fresh cue, vest
+//! down). "Never Straight toward an obstacle" is printed, not asserted: map
+//! and pose errors still produce some (README "Faults"; issue 4).
 
 use std::ops::ControlFlow;
 use std::sync::Arc;

@@ -657,20 +657,21 @@ mod tests {
                 t_s,
                 out: &out,
                 felt: cue,
-                walked_m: 0.0,
-                shortest_m: 1.0,
             };
             assert!(o.frame(&f).is_continue());
         };
+        // A stop of 2.5 x the help delay at 30 Hz: asked once, not every
+        // HELP_AFTER_S.
+        let stop_s = 2.5 * HELP_AFTER_S;
         feed(0.0, Cue::Straight, None);
-        for i in 0..=(30 * 30) {
+        for i in 0..=(stop_s * 30.0) as usize {
             feed(
                 0.1 + i as f64 / 30.0,
                 Cue::StopScan,
                 Some(StopReason::NoPath),
             );
         }
-        feed(31.0, Cue::TurnLeft, None);
+        feed(stop_s + 1.0, Cue::TurnLeft, None);
         let mut said = Vec::new();
         while let Ok(e) = events.try_recv() {
             if let Event::Message { text } = e {

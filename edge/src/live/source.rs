@@ -256,8 +256,6 @@ impl Source for TumSource {
                     t_s: t,
                     out: &out,
                     felt,
-                    walked_m: walked,
-                    shortest_m: f64::NAN,
                 };
                 if o.frame(&wf) == ControlFlow::Break(()) {
                     ended = "stopped".into();

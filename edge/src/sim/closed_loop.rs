@@ -225,10 +225,10 @@ pub struct SimulationReport {
     pub walking_toward_obstacle: usize,
     /// Frames on which the walker had been given Straight while the system
     /// was unsure (the cue's frame lost tracking, or no fresh cue for
-    /// [`FRAME_TIMEOUT_S`]): must be 0 whatever the faults.
+    /// [`CUE_TIMEOUT_S`]): must be 0 whatever the faults.
     pub straight_while_unsure: usize,
     /// Times the watchdog gave Stop & Scan because no fresh cue came for
-    /// [`FRAME_TIMEOUT_S`].
+    /// [`CUE_TIMEOUT_S`].
     pub watchdog_stops: usize,
     /// Faults injected.
     pub faults: Faults,
@@ -322,10 +322,6 @@ pub struct WalkFrame<'a> {
     pub out: &'a NavOutput,
     /// The cue the user felt (through the vest, if any).
     pub felt: Cue,
-    /// Distance walked, m (ground truth: for progress lines only).
-    pub walked_m: f64,
-    /// The shortest free path, m (ground truth: for progress lines only).
-    pub shortest_m: f64,
 }
 
 /// Watches a walk frame by frame (the live wearable's status and spoken
@@ -570,7 +566,7 @@ pub fn simulate(
                         None => out.cue,
                     };
                     in_flight.push_back((due, t, felt, out.tracking == TrackingState::Lost));
-                    if due - t <= FRAME_TIMEOUT_S {
+                    if due - t <= CUE_TIMEOUT_S {
                         last_cue_t = due;
                     }
                     if let Some(o) = observer.as_deref_mut() {
@@ -578,8 +574,6 @@ pub fn simulate(
                             t_s: t,
                             out: &out,
                             felt,
-                            walked_m: walker.distance_m,
-                            shortest_m,
                         };
                         if o.frame(&wf).is_break() {
                             ended = "stopped".into();
@@ -622,7 +616,7 @@ pub fn simulate(
             }
             in_flight.pop_front();
             // A cue older than the watchdog's patience is stale: dropped.
-            if due - frame_t <= FRAME_TIMEOUT_S {
+            if due - frame_t <= CUE_TIMEOUT_S {
                 walker.give_cue(cue);
                 given = cue;
                 delivered_lost = lost_frame;
@@ -631,7 +625,7 @@ pub fn simulate(
         // The watchdog: no fresh frame for a while means no guidance.
         if nav.is_some()
             && tick >= stand_ticks
-            && t - last_cue_t > FRAME_TIMEOUT_S
+            && t - last_cue_t > CUE_TIMEOUT_S
             && given != Cue::StopScan
         {
             walker.give_cue(Cue::StopScan);
@@ -644,7 +638,7 @@ pub fn simulate(
         if tick >= stand_ticks
             && tick % frame_every == 0
             && given == Cue::Straight
-            && (delivered_lost || t - last_cue_t > FRAME_TIMEOUT_S)
+            && (delivered_lost || t - last_cue_t > CUE_TIMEOUT_S)
         {
             straight_unsure += 1;
         }
@@ -920,9 +914,6 @@ impl CaneWalker {
         walker.step_cued(level, dt);
     }
 }
-
-/// The cue watchdog's patience, s ([`CUE_TIMEOUT_S`]).
-pub const FRAME_TIMEOUT_S: f64 = CUE_TIMEOUT_S;
 
 /// Smears an interleaved RGB image along its rows with a `width`-pixel box
 /// (a fast yaw of the head during the exposure). `row` is scratch space.

@@ -42,11 +42,6 @@ pub struct Imported {
     pub replaced: bool,
 }
 
-/// Great-circle distance between two positions, m.
-pub fn distance_m(a: GeoPoint, b: GeoPoint) -> f64 {
-    a.distance_m(b)
-}
-
 const BUILDING_COLUMNS: &str = "b.id, b.name, b.address, b.lat, b.lon, b.north_deg, b.public, \
      b.revision, (SELECT COUNT(*) FROM pois p WHERE p.building_id = b.id) AS poi_count";
 
@@ -414,7 +409,7 @@ fn records(
                 levels: Vec::new(),
                 poi_count: r.try_get("poi_count")?,
                 revision: r.try_get("revision")?,
-                distance_m: from.map(|f| distance_m(f, origin)),
+                distance_m: from.map(|f| f.distance_m(origin)),
             });
         }
         // A building without levels has one row of NULL level columns.
@@ -501,7 +496,7 @@ mod tests {
         // One degree of latitude: 111.2 km on the mean sphere.
         let a = GeoPoint { lat: 0.0, lon: 0.0 };
         let b = GeoPoint { lat: 1.0, lon: 0.0 };
-        assert!((distance_m(a, b) - 111_195.0).abs() < 1.0);
+        assert!((a.distance_m(b) - 111_195.0).abs() < 1.0);
         // Paris - London, about 343.5 km.
         let paris = GeoPoint {
             lat: 48.8566,
@@ -511,7 +506,7 @@ mod tests {
             lat: 51.5074,
             lon: -0.1278,
         };
-        assert!((distance_m(paris, london) / 1000.0 - 343.5).abs() < 1.0);
+        assert!((paris.distance_m(london) / 1000.0 - 343.5).abs() < 1.0);
     }
 
     #[tokio::test(flavor = "multi_thread")]
