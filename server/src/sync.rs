@@ -1,8 +1,8 @@
 //! The server's Zenoh face: the same store as HTTP, for wearables that hold
 //! only a Zenoh link (issue 6's key space, built in `api::keys`).
 //!
-//! - queryable `wayfinder/buildings` (`q=TEXT` or `lat=..;lon=..;radius_m=..`):
-//!   the HTTP search's answers, JSON;
+//! - queryable `wayfinder/buildings` (`q=TEXT`, `lat=..;lon=..;radius_m=..`
+//!   or `id=N`): the HTTP search's answers, JSON (a list; `id=` one or none);
 //! - queryable `wayfinder/buildings/*/pois`: the POI list, JSON; published
 //!   again whenever it changes (HTTP edits, imports);
 //! - queryable `wayfinder/buildings/*/levels/*/tiles/*` (`since=VERSION`):
@@ -278,10 +278,21 @@ fn store_message(e: &StoreError) -> String {
     }
 }
 
-/// `wayfinder/buildings?q=..` or `?lat=..;lon=..;radius_m=..`.
+/// `wayfinder/buildings?q=..`, `?lat=..;lon=..;radius_m=..` or `?id=N`.
 async fn answer_buildings(store: &Store, query: &Query) {
     let p = query.parameters();
     let found = match (p.get("lat"), p.get("lon")) {
+        // One building by id (a name search lists at most MAX_RESULTS).
+        (None, None) if p.get("id").is_some() => {
+            let Ok(id) = p.get("id").unwrap_or("").trim().parse::<i64>() else {
+                return reply_error(query, "id must be a whole number").await;
+            };
+            match store.building(id).await {
+                Ok(b) => Ok(vec![b]),
+                Err(StoreError::NotFound(_)) => Ok(Vec::new()),
+                Err(e) => Err(e),
+            }
+        }
         (Some(lat), Some(lon)) => {
             let (Ok(lat), Ok(lon)) = (lat.trim().parse::<f64>(), lon.trim().parse::<f64>()) else {
                 return reply_error(query, "lat and lon must be numbers").await;

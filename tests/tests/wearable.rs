@@ -128,3 +128,41 @@ fn a_wearable_finds_the_building_on_the_server_guides_shares_and_then_works_offl
     );
     assert_eq!(w.status().state, NavState::Idle);
 }
+
+/// A building is found by id online however many buildings the server
+/// holds (a name search lists at most 50, by name).
+#[test]
+fn a_building_is_found_by_id_among_many() {
+    let office = sample("office");
+    let site = Site::new(&office, None);
+    site.rt.block_on(async {
+        for i in 0..55 {
+            let mut other = office.clone();
+            // Names that sort before the office's.
+            other.name = format!("Aardvark annex {i:02}");
+            site.store.import(&other, &[]).await.expect("import");
+        }
+    });
+    let cache = tempfile::tempdir().expect("cache");
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    let w = wearable(&site.endpoints, cache.path());
+    let all = rt
+        .block_on(w.catalogue().buildings(&BuildingQuery::Name(String::new())))
+        .expect("list");
+    assert!(
+        all.value.iter().all(|b| b.id != site.building_id),
+        "the office is beyond the name list's first page"
+    );
+    let found = rt
+        .block_on(w.catalogue().building(&BuildingRef::Id(site.building_id)))
+        .expect("found by id");
+    assert!(!found.offline);
+    assert_eq!(found.value.id, site.building_id);
+    assert_eq!(found.value.name, office.name);
+    let missing = rt.block_on(w.catalogue().building(&BuildingRef::Id(999_999)));
+    assert!(
+        missing.is_err(),
+        "no such building: {:?}",
+        missing.map(|f| f.value.id)
+    );
+}

@@ -32,6 +32,8 @@ pub enum BuildingRef {
 pub enum BuildingQuery {
     /// Names containing this (empty: all).
     Name(String),
+    /// The building with this id (none if there is none).
+    Id(i64),
     /// Within `radius_m` of a GPS position, nearest first.
     Near {
         /// Latitude, degrees.
@@ -160,6 +162,7 @@ impl Catalogue {
             Catalogue::Local { record, .. } => {
                 let keep = match query {
                     BuildingQuery::Name(q) => contains_ci(&record.name, q),
+                    BuildingQuery::Id(id) => record.id == *id,
                     BuildingQuery::Near { lat, lon, radius_m } => {
                         record.origin.distance_m(GeoPoint {
                             lat: *lat,
@@ -175,6 +178,7 @@ impl Catalogue {
             Catalogue::Servers { cache_root, .. } => {
                 let selector = match query {
                     BuildingQuery::Name(q) => format!("{}?q={}", keys::BUILDINGS, q.trim()),
+                    BuildingQuery::Id(id) => format!("{}?id={id}", keys::BUILDINGS),
                     BuildingQuery::Near { lat, lon, radius_m } => format!(
                         "{}?lat={lat};lon={lon};radius_m={radius_m}",
                         keys::BUILDINGS
@@ -204,6 +208,7 @@ impl Catalogue {
                             .into_iter()
                             .filter_map(|mut b| match query {
                                 BuildingQuery::Name(q) => contains_ci(&b.name, q).then_some(b),
+                                BuildingQuery::Id(id) => (b.id == *id).then_some(b),
                                 BuildingQuery::Near { lat, lon, radius_m } => {
                                     let d = b.origin.distance_m(GeoPoint {
                                         lat: *lat,
@@ -233,8 +238,8 @@ impl Catalogue {
     /// The building named by `which`.
     pub async fn building(&self, which: &BuildingRef) -> Result<Found<BuildingRecord>, Refused> {
         if let (Catalogue::Servers { cache_root, .. }, BuildingRef::Id(id)) = (self, which) {
-            // By id: the cache knows it offline; online the list has it.
-            let found = self.buildings(&BuildingQuery::Name(String::new())).await;
+            // By id: the server answers for it online, the cache offline.
+            let found = self.buildings(&BuildingQuery::Id(*id)).await;
             if let Ok(f) = &found
                 && let Some(b) = f.value.iter().find(|b| b.id == *id)
             {
