@@ -97,10 +97,12 @@ fn stages(c: &mut Criterion) {
 
     let mut vo = VisualOdometry::new(OdometryConfig::default(), k);
     let mut i = 0;
+    let mut t_s = 0.0;
     g.bench_function("whole_step", |b| {
         b.iter(|| {
             i = (i + 1) % frames.len();
-            black_box(vo.step(&frames[i].0, &frames[i].1, 5000.0, None))
+            t_s += 1.0 / 30.0;
+            black_box(vo.step(t_s, &frames[i].0, &frames[i].1, 5000.0, None))
         })
     });
     g.finish();

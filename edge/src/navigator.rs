@@ -269,6 +269,7 @@ impl Navigator {
         let t0 = Instant::now();
         let mut times = NavTimes::default();
         let vo = self.odometry.step(
+            frame.t_s,
             frame.rgb,
             frame.depth,
             frame.depth_scale,

@@ -78,7 +78,7 @@ pub fn odometry(
             (true, Some(t0)) => integrate_gyro(&seq.gyroscope, t0, pair.rgb_t_s),
             _ => None,
         };
-        let out = vo.step(rgb.as_raw(), &depth, depth_scale, gyro);
+        let out = vo.step(pair.rgb_t_s, rgb.as_raw(), &depth, depth_scale, gyro);
         prev_t = Some(pair.rgb_t_s);
         run.poses.push((pair.rgb_t_s, out.world_from_camera));
         let t = out.times;

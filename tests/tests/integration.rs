@@ -12,6 +12,7 @@ use std::process::Command;
 use nalgebra::{Vector2, Vector3};
 use wayfinder_api::samples;
 use wayfinder_edge::camera::CameraInfo;
+use wayfinder_edge::odometry::OdometryConfig;
 use wayfinder_edge::sim::ground_truth::{
     BODY_BAND_M, BODY_RADIUS_M, OccupancyGrid, shortest_free_path,
 };
@@ -271,7 +272,7 @@ fn recorded_walk_is_a_valid_tum_sequence_that_evo_loads() {
     assert!(peak_rate >= 150.0, "peak head rate {peak_rate} deg/s");
 
     // The odometry tracks the whole walk (gyro prior on) with little drift.
-    let run = run_odometry(out, None, false);
+    let run = run_odometry(out, None, OdometryConfig::default());
     assert_eq!(
         run.lost, 0,
         "no lost frames at 1 m/s with head sway and fast glances"
@@ -330,20 +331,14 @@ fn recorded_walk_is_a_valid_tum_sequence_that_evo_loads() {
 fn run_odometry(
     dir: &Path,
     intrinsics: Option<wayfinder_edge::camera::Intrinsics>,
-    photometric: bool,
+    config: OdometryConfig,
 ) -> wayfinder_edge::replay::OdometryRun {
-    use wayfinder_edge::odometry::{OdometryConfig, VisualOdometry};
+    use wayfinder_edge::odometry::VisualOdometry;
     let seq = tum::Sequence::open(dir).expect("sequence");
     let k = intrinsics
         .or(seq.camera.map(|c| c.intrinsics()))
         .unwrap_or(wayfinder_edge::camera::Intrinsics::FR1);
-    let mut vo = VisualOdometry::new(
-        OdometryConfig {
-            photometric,
-            ..OdometryConfig::default()
-        },
-        k,
-    );
+    let mut vo = VisualOdometry::new(config, k);
     let use_gyro = !seq.gyroscope.is_empty();
     wayfinder_edge::replay::odometry(&seq, &k, 5000.0, &mut vo, use_gyro, &mut |_, _| {})
         .expect("frames decode")
@@ -358,7 +353,7 @@ fn odometry_on_the_tum_excerpt_matches_libfovis() {
     // headroom, tighter than the no-motion baseline (0.063 m/s, 35 deg/s)
     // by far, and to be tightened as the odometry improves (issue 3 notes).
     let dir = tum_rpy();
-    let run = run_odometry(&dir, None, false);
+    let run = run_odometry(&dir, None, OdometryConfig::default());
     assert_eq!(run.lost, 0, "no lost frames");
     let gt = tum::read_trajectory(&dir.join("groundtruth.txt")).expect("gt");
     let ate = wayfinder_edge::evaluation::absolute_trajectory_error(&gt, &run.poses).expect("ate");
@@ -378,7 +373,11 @@ fn odometry_on_the_tum_excerpt_matches_libfovis() {
     // With the photometric refinement (off by default: slower, and worse
     // on the simulated walks) it is at least as good as libfovis on all
     // three figures: ours 22.8 mm, 0.0302 m/s, 1.705 deg/s.
-    let run = run_odometry(&dir, None, true);
+    let photometric = OdometryConfig {
+        photometric: true,
+        ..OdometryConfig::default()
+    };
+    let run = run_odometry(&dir, None, photometric);
     assert_eq!(run.lost, 0, "no lost frames with photometric refinement");
     let ate = wayfinder_edge::evaluation::absolute_trajectory_error(&gt, &run.poses).expect("ate");
     let rpe = wayfinder_edge::evaluation::relative_pose_error(&gt, &run.poses, 1.0).expect("rpe");
@@ -391,6 +390,30 @@ fn odometry_on_the_tum_excerpt_matches_libfovis() {
     assert!(
         rpe.rotation_rmse_deg <= 1.943,
         "photometric RPE {:.3} deg/s",
+        rpe.rotation_rmse_deg
+    );
+
+    // With the constant-velocity prior on the camera centre at 1 m/s² (off
+    // by default: worse ATE on the simulated walks) it beats libfovis on
+    // all three: ours 21.1 mm, 0.0281 m/s, 1.870 deg/s (asserted with 2 %
+    // headroom). Without the prior: 23.1 mm, 0.0334 m/s, 1.966 deg/s.
+    let prior = OdometryConfig {
+        motion_prior_accel_mps2: Some(1.0),
+        ..OdometryConfig::default()
+    };
+    let run = run_odometry(&dir, None, prior);
+    assert_eq!(run.lost, 0, "no lost frames with the motion prior");
+    let ate = wayfinder_edge::evaluation::absolute_trajectory_error(&gt, &run.poses).expect("ate");
+    let rpe = wayfinder_edge::evaluation::relative_pose_error(&gt, &run.poses, 1.0).expect("rpe");
+    assert!(ate.rmse_m <= 0.0215, "motion-prior ATE {:.4} m", ate.rmse_m);
+    assert!(
+        rpe.translation_rmse_m <= 0.0287,
+        "motion-prior RPE {:.4} m/s",
+        rpe.translation_rmse_m
+    );
+    assert!(
+        rpe.rotation_rmse_deg <= 1.91,
+        "motion-prior RPE {:.3} deg/s",
         rpe.rotation_rmse_deg
     );
 }
