@@ -30,7 +30,17 @@ pub struct Intrinsics {
     pub cy: f64,
     /// OpenCV distortion k1 k2 p1 p2 k3.
     pub distortion: [f64; 5],
+    /// Rolling-shutter readout: from the first row's exposure to the last
+    /// row's, seconds (0: a global shutter).
+    #[serde(default)]
+    pub readout_s: f64,
 }
+
+/// Readout assumed for the TUM sequences' Kinect and Xtion colour cameras
+/// (rolling-shutter CMOS sensors; no datasheet figure is published): the
+/// 28 ms that Kerl, Stückler and Cremers (ICCV 2015, TUM) model for a
+/// consumer RGB-D camera at 30 Hz.
+pub const CONSUMER_RGBD_READOUT_S: f64 = 0.028;
 
 impl Intrinsics {
     /// TUM freiburg1 (Kinect) RGB calibration, with its distortion.
@@ -42,6 +52,7 @@ impl Intrinsics {
         cx: 318.643040,
         cy: 255.313989,
         distortion: [0.262383, -0.953104, -0.005358, 0.002628, 1.163314],
+        readout_s: CONSUMER_RGBD_READOUT_S,
     };
     /// TUM freiburg2 RGB calibration, with its distortion.
     pub const FR2: Intrinsics = Intrinsics {
@@ -52,6 +63,7 @@ impl Intrinsics {
         cx: 325.141442,
         cy: 249.701764,
         distortion: [0.231222, -0.784899, -0.003257, -0.000105, 0.917205],
+        readout_s: CONSUMER_RGBD_READOUT_S,
     };
     /// TUM freiburg3 (images already undistorted).
     pub const FR3: Intrinsics = Intrinsics {
@@ -62,13 +74,16 @@ impl Intrinsics {
         cx: 320.1,
         cy: 247.6,
         distortion: [0.0; 5],
+        readout_s: CONSUMER_RGBD_READOUT_S,
     };
 
     /// The simulator's default: the fr1 focal lengths and principal point of
-    /// a perfect (undistorted) lens, since the renderer is a pinhole.
+    /// a perfect (undistorted) lens with a global shutter, since the
+    /// renderer is a pinhole that sees one instant.
     pub const fn simulated_fr1() -> Intrinsics {
         Intrinsics {
             distortion: [0.0; 5],
+            readout_s: 0.0,
             ..Intrinsics::FR1
         }
     }
@@ -254,6 +269,9 @@ pub struct CameraInfo {
     pub depth_scale: f64,
     /// Frame rate, Hz.
     pub rate_hz: f64,
+    /// Rolling-shutter readout, s (0 or absent: a global shutter).
+    #[serde(default)]
+    pub readout_s: f64,
 }
 
 impl CameraInfo {
@@ -269,6 +287,7 @@ impl CameraInfo {
             distortion: k.distortion,
             depth_scale: 5000.0,
             rate_hz,
+            readout_s: k.readout_s,
         }
     }
 
@@ -282,6 +301,7 @@ impl CameraInfo {
             cx: self.cx,
             cy: self.cy,
             distortion: self.distortion,
+            readout_s: self.readout_s,
         }
     }
 

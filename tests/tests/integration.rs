@@ -344,78 +344,73 @@ fn run_odometry(
         .expect("frames decode")
 }
 
-#[test]
-fn odometry_on_the_tum_excerpt_matches_libfovis() {
-    // Upstream libfovis on these 100 frames, scored by our evaluator:
-    // ATE 23.3 mm, RPE 0.0304 m/s and 1.943 deg/s, no lost frames.
-    // Ours (deterministic): ATE 23.1 mm, RPE 0.0334 m/s, 1.967 deg/s. The
-    // ATE assertion is libfovis's figure; the RPE ones are ours with 2 %
-    // headroom, tighter than the no-motion baseline (0.063 m/s, 35 deg/s)
-    // by far, and to be tightened as the odometry improves (issue 3 notes).
-    let dir = tum_rpy();
-    let run = run_odometry(&dir, None, OdometryConfig::default());
-    assert_eq!(run.lost, 0, "no lost frames");
+/// Scores a run on the excerpt: (ATE m, RPE m/s, RPE deg/s), after
+/// checking that no frame was lost.
+fn score_on_the_excerpt(
+    dir: &Path,
+    intrinsics: Option<wayfinder_edge::camera::Intrinsics>,
+    config: OdometryConfig,
+    what: &str,
+) -> (f64, f64, f64) {
+    let run = run_odometry(dir, intrinsics, config);
+    assert_eq!(run.lost, 0, "no lost frames ({what})");
     let gt = tum::read_trajectory(&dir.join("groundtruth.txt")).expect("gt");
     let ate = wayfinder_edge::evaluation::absolute_trajectory_error(&gt, &run.poses).expect("ate");
     let rpe = wayfinder_edge::evaluation::relative_pose_error(&gt, &run.poses, 1.0).expect("rpe");
-    assert!(ate.rmse_m <= 0.0233, "ATE {:.4} m", ate.rmse_m);
-    assert!(
-        rpe.translation_rmse_m <= 0.034,
-        "RPE {:.4} m/s",
-        rpe.translation_rmse_m
-    );
-    assert!(
-        rpe.rotation_rmse_deg <= 2.0,
-        "RPE {:.3} deg/s",
-        rpe.rotation_rmse_deg
-    );
+    (ate.rmse_m, rpe.translation_rmse_m, rpe.rotation_rmse_deg)
+}
 
-    // With the photometric refinement (off by default: slower, and worse
-    // on the simulated walks) it is at least as good as libfovis on all
-    // three figures: ours 22.8 mm, 0.0302 m/s, 1.705 deg/s.
+#[test]
+fn odometry_on_the_tum_excerpt_beats_libfovis_and_meets_the_targets() {
+    // Upstream libfovis on these 100 frames, scored by our evaluator:
+    // ATE 23.3 mm, RPE 0.0304 m/s and 1.943 deg/s, no lost frames. Issue 3's
+    // targets: ATE <= 18 mm, RPE <= 0.022 m/s and 1.6 deg/s.
+    // Ours (deterministic), with the fr1 camera's rolling shutter modelled
+    // (28 ms readout): ATE 8.1 mm, RPE 0.0144 m/s, 1.322 deg/s; asserted
+    // with 2 % headroom.
+    let dir = tum_rpy();
+    let (ate, rpe_t, rpe_r) =
+        score_on_the_excerpt(&dir, None, OdometryConfig::default(), "default");
+    assert!(ate <= 0.0083, "ATE {ate:.4} m");
+    assert!(rpe_t <= 0.0147, "RPE {rpe_t:.4} m/s");
+    assert!(rpe_r <= 1.35, "RPE {rpe_r:.3} deg/s");
+
+    // FOVIS's camera model (a global shutter) on the same frames: as good
+    // as libfovis on ATE; ours 23.1 mm, 0.0334 m/s, 1.966 deg/s.
+    let global = wayfinder_edge::camera::Intrinsics {
+        readout_s: 0.0,
+        ..wayfinder_edge::camera::Intrinsics::FR1
+    };
+    let (ate, rpe_t, rpe_r) = score_on_the_excerpt(
+        &dir,
+        Some(global),
+        OdometryConfig::default(),
+        "global shutter",
+    );
+    assert!(ate <= 0.0233, "global-shutter ATE {ate:.4} m");
+    assert!(rpe_t <= 0.034, "global-shutter RPE {rpe_t:.4} m/s");
+    assert!(rpe_r <= 2.0, "global-shutter RPE {rpe_r:.3} deg/s");
+
+    // The options that stay off by default (README) still beat libfovis on
+    // all three: photometric refinement 13.5 mm, 0.0285 m/s, 1.668 deg/s;
+    // the constant-velocity prior at 1 m/s² 11.1 mm, 0.0186 m/s,
+    // 1.363 deg/s (2 % headroom).
     let photometric = OdometryConfig {
         photometric: true,
         ..OdometryConfig::default()
     };
-    let run = run_odometry(&dir, None, photometric);
-    assert_eq!(run.lost, 0, "no lost frames with photometric refinement");
-    let ate = wayfinder_edge::evaluation::absolute_trajectory_error(&gt, &run.poses).expect("ate");
-    let rpe = wayfinder_edge::evaluation::relative_pose_error(&gt, &run.poses, 1.0).expect("rpe");
-    assert!(ate.rmse_m <= 0.0233, "photometric ATE {:.4} m", ate.rmse_m);
-    assert!(
-        rpe.translation_rmse_m <= 0.0304,
-        "photometric RPE {:.4} m/s",
-        rpe.translation_rmse_m
-    );
-    assert!(
-        rpe.rotation_rmse_deg <= 1.943,
-        "photometric RPE {:.3} deg/s",
-        rpe.rotation_rmse_deg
-    );
-
-    // With the constant-velocity prior on the camera centre at 1 m/s² (off
-    // by default: worse ATE on the simulated walks) it beats libfovis on
-    // all three: ours 21.1 mm, 0.0281 m/s, 1.870 deg/s (asserted with 2 %
-    // headroom). Without the prior: 23.1 mm, 0.0334 m/s, 1.966 deg/s.
+    let (ate, rpe_t, rpe_r) = score_on_the_excerpt(&dir, None, photometric, "photometric");
+    assert!(ate <= 0.0138, "photometric ATE {ate:.4} m");
+    assert!(rpe_t <= 0.0291, "photometric RPE {rpe_t:.4} m/s");
+    assert!(rpe_r <= 1.70, "photometric RPE {rpe_r:.3} deg/s");
     let prior = OdometryConfig {
         motion_prior_accel_mps2: Some(1.0),
         ..OdometryConfig::default()
     };
-    let run = run_odometry(&dir, None, prior);
-    assert_eq!(run.lost, 0, "no lost frames with the motion prior");
-    let ate = wayfinder_edge::evaluation::absolute_trajectory_error(&gt, &run.poses).expect("ate");
-    let rpe = wayfinder_edge::evaluation::relative_pose_error(&gt, &run.poses, 1.0).expect("rpe");
-    assert!(ate.rmse_m <= 0.0215, "motion-prior ATE {:.4} m", ate.rmse_m);
-    assert!(
-        rpe.translation_rmse_m <= 0.0287,
-        "motion-prior RPE {:.4} m/s",
-        rpe.translation_rmse_m
-    );
-    assert!(
-        rpe.rotation_rmse_deg <= 1.91,
-        "motion-prior RPE {:.3} deg/s",
-        rpe.rotation_rmse_deg
-    );
+    let (ate, rpe_t, rpe_r) = score_on_the_excerpt(&dir, None, prior, "motion prior");
+    assert!(ate <= 0.0114, "motion-prior ATE {ate:.4} m");
+    assert!(rpe_t <= 0.019, "motion-prior RPE {rpe_t:.4} m/s");
+    assert!(rpe_r <= 1.39, "motion-prior RPE {rpe_r:.3} deg/s");
 }
 
 fn check_with_evo(groundtruth: &Path, poses: usize, walked_m: f64) {

@@ -133,8 +133,10 @@ impl SensorArgs {
                 k.fy
             );
         }
+        // The renderer is a pinhole with a global shutter.
         Ok(Intrinsics {
             distortion: [0.0; 5],
+            readout_s: 0.0,
             ..k
         })
     }
@@ -246,6 +248,9 @@ pub struct OdometryArgs {
     /// Acceleration noise of the camera-centre motion prior, m/s² (default 0: no prior, as FOVIS; see the README for its measured effect).
     #[arg(long)]
     motion_prior_accel: Option<f64>,
+    /// Rolling-shutter readout of the colour camera, ms (default: the camera's; 28 for fr1/fr2/fr3, 0 for the simulator's global shutter).
+    #[arg(long)]
+    readout_ms: Option<f64>,
     /// Initialise in this building's frame (Section 3.1: floor plane, gravity, magnetometer); needs --from.
     #[arg(long, requires = "from")]
     building: Option<String>,
@@ -555,7 +560,13 @@ pub(crate) fn sequence_intrinsics(flag: Option<&str>, seq: &tum::Sequence) -> Re
 fn odometry(a: OdometryArgs) -> Result<()> {
     use crate::odometry::{OdometryConfig, VisualOdometry};
     let seq = tum::Sequence::open(&a.tum)?;
-    let k = sequence_intrinsics(a.intrinsics.as_deref(), &seq)?;
+    let mut k = sequence_intrinsics(a.intrinsics.as_deref(), &seq)?;
+    if let Some(ms) = a.readout_ms {
+        if !(0.0..=100.0).contains(&ms) {
+            bail!("--readout-ms {ms}: must be between 0 (global shutter) and 100 ms");
+        }
+        k.readout_s = ms / 1000.0;
+    }
     let depth_scale = seq.camera.map(|c| c.depth_scale).unwrap_or(5000.0);
     let use_gyro = !a.no_gyro && !seq.gyroscope.is_empty();
     let cfg = OdometryConfig {

@@ -179,6 +179,11 @@ pub struct VisualOdometry {
     clique_finder: CliqueFinder,
     photometric: photometric::PhotometricTemplate,
     centre_filter: motion_prior::CentreFilter,
+    /// Time of the previous frame, s.
+    prev_t_s: f64,
+    /// The key frame's angular velocity (camera frame, rad/s), for its
+    /// rolling shutter.
+    ref_omega: Vector3<f64>,
 }
 
 /// Largest plausible head motion between two frames at 30 Hz: 0.3 m (9 m/s)
@@ -243,6 +248,8 @@ impl VisualOdometry {
             centre_filter: motion_prior::CentreFilter::new(
                 config.motion_prior_accel_mps2.unwrap_or(0.0),
             ),
+            prev_t_s: f64::NAN,
+            ref_omega: Vector3::zeros(),
         }
     }
 
@@ -254,6 +261,8 @@ impl VisualOdometry {
         self.prev_from_ref = Isometry3::identity();
         self.velocity = Isometry3::identity();
         self.centre_filter.reset();
+        self.prev_t_s = f64::NAN;
+        self.ref_omega = Vector3::zeros();
     }
 
     /// The current pose estimate.
@@ -288,6 +297,8 @@ impl VisualOdometry {
             self.template
                 .set_reference(&self.current.pyramid.levels[PYRAMID_LEVELS - 1]);
             self.make_current_the_reference(depth, depth_scale);
+            // The first key frame's motion is unknown.
+            self.ref_omega = Vector3::zeros();
             times.total_ms = ms(t0, Instant::now());
             let state = if features >= self.config.min_inliers {
                 TrackingState::Ok
@@ -311,6 +322,7 @@ impl VisualOdometry {
                 reprojection_px: 0.0,
                 new_keyframe: true,
             };
+            self.prev_t_s = t_s;
             return OdometryOutput {
                 world_from_camera: self.world_from_camera,
                 health,
@@ -369,6 +381,14 @@ impl VisualOdometry {
         if self.config.subpixel {
             self.refine_clique_positions();
         }
+        // Rolling shutter: each feature's ray turned to the middle row's
+        // instant, on the angular velocity of the prediction (this frame) and
+        // of the estimate that made the key frame (the reference).
+        let dt = t_s - self.prev_t_s;
+        let cur_omega = body_angular_velocity(&velocity, dt);
+        if self.intrinsics.readout_s > 0.0 {
+            self.correct_rolling_shutter(&cur_omega);
+        }
         let t5 = Instant::now();
         times.clique_ms = ms(t4, t5);
 
@@ -394,6 +414,7 @@ impl VisualOdometry {
                 };
                 let new_keyframe = inliers < self.config.keyframe_inliers;
                 if new_keyframe {
+                    self.ref_omega = body_angular_velocity(&self.velocity, dt);
                     self.make_current_the_reference(depth, depth_scale);
                 } else {
                     self.prev_from_ref = cur_from_ref;
@@ -426,6 +447,7 @@ impl VisualOdometry {
                 // good frame matches against it.
                 let new_keyframe = features >= 2 * self.config.min_inliers;
                 if new_keyframe {
+                    self.ref_omega = cur_omega;
                     self.make_current_the_reference(depth, depth_scale);
                 }
                 Health {
@@ -439,6 +461,7 @@ impl VisualOdometry {
             }
         };
         times.total_ms = ms(t0, Instant::now());
+        self.prev_t_s = t_s;
         OdometryOutput {
             world_from_camera: self.world_from_camera,
             health,
@@ -558,6 +581,32 @@ impl VisualOdometry {
     /// Sub-pixel positions of the clique's current features: aligns each
     /// reference patch in the current image at the feature's level and
     /// updates the undistorted pixel used by the refinement.
+    /// Turns the clique's rays (points and undistorted pixels) to the
+    /// middle row's instant ([`to_middle_row`]).
+    fn correct_rolling_shutter(&mut self, cur_omega: &Vector3<f64>) {
+        let (h, readout) = (self.intrinsics.height as f64, self.intrinsics.readout_s);
+        let cam = self.cam;
+        let project = |p: &Vector3<f64>| {
+            Vector2::new(cam.f.0 * p.x / p.z + cam.c.0, cam.f.1 * p.y / p.z + cam.c.1)
+        };
+        for &c in &self.clique {
+            let (i, j, _) = self.matches[c];
+            let (a, b) = (
+                &self.reference.features[i as usize],
+                &self.current.features[j as usize],
+            );
+            let corr = &mut self.corr[c];
+            let r = to_middle_row(&corr.ref_point, a.y as f64, h, readout, &self.ref_omega);
+            let q = to_middle_row(&corr.cur_point, b.y as f64, h, readout, cur_omega);
+            if r.z > 1e-3 && q.z > 1e-3 {
+                corr.ref_point = r;
+                corr.cur_point = q;
+                corr.ref_px = project(&r);
+                corr.cur_px = project(&q);
+            }
+        }
+    }
+
     fn refine_clique_positions(&mut self) {
         let k = self.intrinsics;
         for &c in &self.clique {
@@ -712,6 +761,37 @@ impl VisualOdometry {
     }
 }
 
+/// A point seen on image row `row` (of `height`, raw pixels) of a rolling
+/// shutter with readout `readout_s`, in the camera frame of the middle row's
+/// instant: the row is exposed `tau = (row - height/2) / height * readout_s`
+/// after the middle one, when the camera has turned by `exp(omega tau)`
+/// (`omega` its angular velocity in its own frame, rad/s), so the point lies
+/// at `exp(omega tau) p` in the middle row's camera. Translation during the
+/// readout is neglected (at 1 m/s, 14 ms: 1.4 cm, against rotation's
+/// 1.3 degrees at 90 deg/s).
+pub fn to_middle_row(
+    p: &Vector3<f64>,
+    row: f64,
+    height: f64,
+    readout_s: f64,
+    omega: &Vector3<f64>,
+) -> Vector3<f64> {
+    let tau = (row - 0.5 * height) / height * readout_s;
+    Rotation3::new(omega * tau) * p
+}
+
+/// The camera's angular velocity (its own frame, rad/s) over a motion
+/// `cur_from_prev` of `dt_s` seconds: the camera turned by the inverse of
+/// the rotation that maps the previous frame's points into the current
+/// one. Zero when no time passed.
+fn body_angular_velocity(cur_from_prev: &Isometry3<f64>, dt_s: f64) -> Vector3<f64> {
+    if dt_s > 0.0 && dt_s.is_finite() {
+        -cur_from_prev.rotation.scaled_axis() / dt_s
+    } else {
+        Vector3::zeros()
+    }
+}
+
 fn ms(a: Instant, b: Instant) -> f64 {
     (b - a).as_secs_f64() * 1e3
 }
@@ -820,6 +900,49 @@ mod tests {
                 .all(|o| o.health.state == TrackingState::Ok),
             "tracking recovers"
         );
+    }
+
+    #[test]
+    fn rolling_shutter_rays_are_turned_to_the_middle_rows_instant() {
+        // A camera turning at 90 deg/s about its y axis, readout 28 ms, 480
+        // rows: a point is seen at its row's instant; moved to the middle
+        // row's instant it must be where a global shutter at that instant
+        // sees it.
+        let k = Intrinsics::FR1;
+        let omega = Vector3::new(0.0, 90f64.to_radians(), 0.2);
+        let h = k.height as f64;
+        let world = [
+            Vector3::new(0.4, -0.3, 1.5),
+            Vector3::new(-0.6, 0.5, 2.5),
+            Vector3::new(0.0, 0.7, 1.0),
+        ];
+        for x in world {
+            // Camera at time t: orientation exp(omega t) (middle row: t = 0),
+            // so a world point is seen at exp(-omega t) x. Solve for the row.
+            let mut seen = x;
+            for _ in 0..20 {
+                let row = k.fy * seen.y / seen.z + k.cy;
+                let t = (row - 0.5 * h) / h * k.readout_s;
+                seen = Rotation3::new(-omega * t) * x;
+            }
+            let row = k.fy * seen.y / seen.z + k.cy;
+            assert!(
+                (seen - x).norm() > 1e-3,
+                "the test must see a rolling-shutter shift"
+            );
+            let back = to_middle_row(&seen, row, h, k.readout_s, &omega);
+            assert!((back - x).norm() < 1e-9, "{back:?} vs {x:?}");
+            // A global shutter (readout 0) leaves points alone.
+            assert_eq!(to_middle_row(&seen, row, h, 0.0, &omega), seen);
+        }
+        // The angular velocity of a motion: the camera turned by the inverse
+        // of the rotation that maps old points into the new frame.
+        let turned = Isometry3::from_parts(
+            nalgebra::Translation3::identity(),
+            UnitQuaternion::from_scaled_axis(-omega / 30.0),
+        );
+        assert!((body_angular_velocity(&turned, 1.0 / 30.0) - omega).norm() < 1e-9);
+        assert_eq!(body_angular_velocity(&turned, 0.0), Vector3::zeros());
     }
 
     #[test]
