@@ -10,6 +10,30 @@ use serde::{Deserialize, Serialize};
 
 use crate::building::{GeoPoint, PoiKind, Wall};
 
+/// What a spoken or typed name picks from a building search's answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum NamePick<'a> {
+    /// The building whose name it is (any case), or the only one listed.
+    One(&'a BuildingRecord),
+    /// Nothing was listed.
+    NoMatch,
+    /// Several were listed and none is called exactly that.
+    Several,
+}
+
+/// The building `name` means in `list` (a search's answer for it): the one
+/// whose name equals it ignoring case, else the only one listed.
+pub fn pick_by_name<'a>(list: &'a [BuildingRecord], name: &str) -> NamePick<'a> {
+    let name = name.trim();
+    let mut exact = list.iter().filter(|b| b.name.eq_ignore_ascii_case(name));
+    match (exact.next(), exact.next(), list) {
+        (Some(one), None, _) => NamePick::One(one),
+        (None, _, [one]) => NamePick::One(one),
+        (None, _, []) => NamePick::NoMatch,
+        _ => NamePick::Several,
+    }
+}
+
 /// A stored building (without its POIs, which are listed separately).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
@@ -176,4 +200,35 @@ pub struct ImportAnswer {
     pub replaced: bool,
     /// What was left out.
     pub skipped: Vec<SkippedItem>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn building(id: i64, name: &str) -> BuildingRecord {
+        BuildingRecord {
+            id,
+            name: name.into(),
+            address: None,
+            origin: GeoPoint { lat: 0.0, lon: 0.0 },
+            north_deg: 0.0,
+            public: true,
+            levels: Vec::new(),
+            poi_count: 0,
+            revision: 1,
+            distance_m: None,
+        }
+    }
+
+    #[test]
+    fn a_name_picks_its_building_or_the_only_one() {
+        let list = [building(1, "Office"), building(2, "Office annex")];
+        assert_eq!(pick_by_name(&list, " office "), NamePick::One(&list[0]));
+        assert_eq!(pick_by_name(&list, "Offi"), NamePick::Several);
+        assert_eq!(pick_by_name(&list[1..], "Offi"), NamePick::One(&list[1]));
+        assert_eq!(pick_by_name(&[], "Office"), NamePick::NoMatch);
+        let twins = [building(1, "Office"), building(2, "OFFICE")];
+        assert_eq!(pick_by_name(&twins, "office"), NamePick::Several);
+    }
 }

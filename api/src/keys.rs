@@ -2,7 +2,7 @@
 //! format keys themselves), with the parsers of the keys a server receives.
 //!
 //! ```text
-//! wayfinder/buildings                                         queryable: search (q=TEXT or lat=..;lon=..;radius_m=..)
+//! wayfinder/buildings                                         queryable: search (q=TEXT, lat=..;lon=..;radius_m=.. or id=N)
 //! wayfinder/buildings/{id}/pois                               queryable + publication on change (JSON)
 //! wayfinder/buildings/{id}/levels/{level}/tiles/{tx}_{ty}     queryable (since=) + publication of fused tiles
 //! wayfinder/buildings/{id}/levels/{level}/updates/{device}    wearables put map deltas
@@ -32,6 +32,21 @@ pub const ALL_TILES: &str = "wayfinder/buildings/*/levels/*/tiles/*";
 
 /// Every wearable's updates (for a server's subscriber).
 pub const ALL_UPDATES: &str = "wayfinder/buildings/*/levels/*/updates/*";
+
+/// The building search by name (`q=`; empty: every building).
+pub fn buildings_named(q: &str) -> String {
+    format!("{BUILDINGS}?q={}", q.trim())
+}
+
+/// The building search by GPS position and radius (metres).
+pub fn buildings_near(lat: f64, lon: f64, radius_m: f64) -> String {
+    format!("{BUILDINGS}?lat={lat};lon={lon};radius_m={radius_m}")
+}
+
+/// The building search for one id.
+pub fn building_with_id(building_id: i64) -> String {
+    format!("{BUILDINGS}?id={building_id}")
+}
 
 /// A building's POI list.
 pub fn pois(building_id: i64) -> String {
@@ -177,6 +192,12 @@ mod tests {
         );
         assert_eq!(parse_tile(&level_tiles(3, 2)).map(|t| t.tile), Some(None));
         assert_eq!(acks(12, 0, "v"), "wayfinder/buildings/12/levels/0/acks/v");
+        assert_eq!(buildings_named(" Office "), "wayfinder/buildings?q=Office");
+        assert_eq!(
+            buildings_near(45.2, 5.7, 500.0),
+            "wayfinder/buildings?lat=45.2;lon=5.7;radius_m=500"
+        );
+        assert_eq!(building_with_id(56), "wayfinder/buildings?id=56");
         assert!(!valid_device_id("") && !valid_device_id("a/b") && valid_device_id("Wearable_01"));
     }
 }

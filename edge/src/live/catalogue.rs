@@ -11,7 +11,7 @@ use std::path::PathBuf;
 
 use tokio::sync::Mutex;
 use wayfinder_api::building::{Building, GeoPoint};
-use wayfinder_api::catalog::{BuildingRecord, LevelRecord, PoiRecord};
+use wayfinder_api::catalog::{BuildingRecord, LevelRecord, NamePick, PoiRecord, pick_by_name};
 use wayfinder_api::keys;
 
 use super::Refused;
@@ -177,12 +177,11 @@ impl Catalogue {
             }
             Catalogue::Servers { cache_root, .. } => {
                 let selector = match query {
-                    BuildingQuery::Name(q) => format!("{}?q={}", keys::BUILDINGS, q.trim()),
-                    BuildingQuery::Id(id) => format!("{}?id={id}", keys::BUILDINGS),
-                    BuildingQuery::Near { lat, lon, radius_m } => format!(
-                        "{}?lat={lat};lon={lon};radius_m={radius_m}",
-                        keys::BUILDINGS
-                    ),
+                    BuildingQuery::Name(q) => keys::buildings_named(q),
+                    BuildingQuery::Id(id) => keys::building_with_id(*id),
+                    BuildingQuery::Near { lat, lon, radius_m } => {
+                        keys::buildings_near(*lat, *lon, *radius_m)
+                    }
                 };
                 match self.ask(&selector).await {
                     Ok(body) => {
@@ -279,15 +278,12 @@ impl Catalogue {
                 .map(|value| Found { value, offline })
                 .ok_or_else(|| Refused::not_found(format!("There is no building number {id}.")));
         }
-        let exact: Vec<&BuildingRecord> = list
-            .iter()
-            .filter(|b| b.name.eq_ignore_ascii_case(&name))
-            .collect();
-        let one = match (exact.as_slice(), list.as_slice()) {
-            ([one], _) => (*one).clone(),
-            ([], [one]) => one.clone(),
-            ([], []) => return Err(Refused::not_found(format!("No building is called {name}."))),
-            _ => {
+        let one = match pick_by_name(&list, &name) {
+            NamePick::One(one) => one.clone(),
+            NamePick::NoMatch => {
+                return Err(Refused::not_found(format!("No building is called {name}.")));
+            }
+            NamePick::Several => {
                 return Err(Refused::bad(format!(
                     "Several buildings match {name}: {}. Say which one.",
                     list.iter()
@@ -399,6 +395,11 @@ impl Catalogue {
 /// The POIs matching `q` (all if empty): exact name or alias first, then
 /// by prefix, then anywhere; ties by name.
 pub fn rank_pois(pois: Vec<PoiRecord>, q: &str) -> Vec<PoiRecord> {
+    rank_poi_refs(&pois, q).into_iter().cloned().collect()
+}
+
+/// [`rank_pois`] over borrowed POIs.
+pub fn rank_poi_refs<'a>(pois: &'a [PoiRecord], q: &str) -> Vec<&'a PoiRecord> {
     let q = q.trim().to_lowercase();
     let score = |p: &PoiRecord| -> Option<u8> {
         if q.is_empty() {
@@ -420,9 +421,9 @@ pub fn rank_pois(pois: Vec<PoiRecord>, q: &str) -> Vec<PoiRecord> {
             })
             .min()
     };
-    let mut scored: Vec<(u8, PoiRecord)> = pois
-        .into_iter()
-        .filter_map(|p| score(&p).map(|s| (s, p)))
+    let mut scored: Vec<(u8, &PoiRecord)> = pois
+        .iter()
+        .filter_map(|p| score(p).map(|s| (s, p)))
         .collect();
     scored.sort_by(|a, b| a.0.cmp(&b.0).then_with(|| a.1.name.cmp(&b.1.name)));
     scored.into_iter().map(|(_, p)| p).collect()

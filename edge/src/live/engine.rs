@@ -319,7 +319,7 @@ fn pick_poi<'a>(
             "Say the {role}: a place in {building}."
         )));
     }
-    let ranked = super::catalogue::rank_pois(pois.to_vec(), said);
+    let ranked = super::catalogue::rank_poi_refs(pois, said);
     let exact = |p: &PoiRecord| {
         p.name.eq_ignore_ascii_case(said) || p.aliases.iter().any(|a| a.eq_ignore_ascii_case(said))
     };
@@ -331,10 +331,7 @@ fn pick_poi<'a>(
                 names.join(", ")
             )))
         }
-        [first, ..] if exact(first) || ranked.len() == 1 => Ok(pois
-            .iter()
-            .find(|p| p.id == first.id)
-            .expect("ranked from pois")),
+        [first, ..] if exact(first) || ranked.len() == 1 => Ok(first),
         many => Err(Refused::bad(format!(
             "{said} could be {}. Say which one.",
             many.iter()

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow, bail};
 use serde::Serialize;
-use wayfinder_api::catalog::{BuildingRecord, PoiRecord};
+use wayfinder_api::catalog::{BuildingRecord, NamePick, PoiRecord, pick_by_name};
 use wayfinder_api::keys;
 use wayfinder_api::map_tiles::TileSet;
 
@@ -74,13 +74,8 @@ pub async fn fetch(
 ) -> Result<Fetched> {
     let start = Instant::now();
     let selector = match choice {
-        BuildingChoice::Name(n) => format!("{}?q={}", keys::BUILDINGS, n.trim()),
-        BuildingChoice::Near { lat, lon, radius_m } => {
-            format!(
-                "{}?lat={lat};lon={lon};radius_m={radius_m}",
-                keys::BUILDINGS
-            )
-        }
+        BuildingChoice::Name(n) => keys::buildings_named(n),
+        BuildingChoice::Near { lat, lon, radius_m } => keys::buildings_near(*lat, *lon, *radius_m),
     };
     let replies = query(session, &selector).await?;
     let Some((_, body)) = replies.first() else {
@@ -89,25 +84,18 @@ pub async fn fetch(
     let found: Vec<BuildingRecord> =
         serde_json::from_slice(body).context("the building list is not valid JSON")?;
     let building = match choice {
-        BuildingChoice::Name(n) => {
-            let exact: Vec<&BuildingRecord> = found
-                .iter()
-                .filter(|b| b.name.eq_ignore_ascii_case(n.trim()))
-                .collect();
-            match (exact.as_slice(), found.as_slice()) {
-                ([one], _) => (*one).clone(),
-                ([], [one]) => one.clone(),
-                ([], []) => bail!("no building is named like \"{n}\""),
-                _ => bail!(
-                    "\"{n}\" names several buildings: {}",
-                    found
-                        .iter()
-                        .map(|b| b.name.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-            }
-        }
+        BuildingChoice::Name(n) => match pick_by_name(&found, n) {
+            NamePick::One(one) => one.clone(),
+            NamePick::NoMatch => bail!("no building is named like \"{n}\""),
+            NamePick::Several => bail!(
+                "\"{n}\" names several buildings: {}",
+                found
+                    .iter()
+                    .map(|b| b.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        },
         BuildingChoice::Near { radius_m, .. } => found
             .into_iter()
             .next()
