@@ -208,6 +208,9 @@ pub struct RecordArgs {
     /// Glance aside while walking: 60-degree head turns over 1 s every 4 s (peak 188 deg/s).
     #[arg(long)]
     head_turns: bool,
+    /// Rolling-shutter readout of the simulated camera, ms (default 0: a global shutter; a Kinect-class camera: about 28).
+    #[arg(long, default_value_t = 0.0)]
+    readout_ms: f64,
 }
 
 /// `bench` arguments.
@@ -503,6 +506,12 @@ fn record(a: RecordArgs) -> Result<()> {
             a.sensor.mag_disturbance
         );
     }
+    if !(0.0..=100.0).contains(&a.readout_ms) {
+        bail!(
+            "--readout-ms {}: must be between 0 (global shutter) and 100 ms",
+            a.readout_ms
+        );
+    }
     let opts = RecordOptions {
         seed: a.seed,
         walker: WalkerParams {
@@ -511,7 +520,10 @@ fn record(a: RecordArgs) -> Result<()> {
             glances: a.head_turns.then(crate::sim::walker::Glances::fast),
             ..WalkerParams::default()
         },
-        intrinsics: a.sensor.intrinsics()?,
+        intrinsics: Intrinsics {
+            readout_s: a.readout_ms / 1000.0,
+            ..a.sensor.intrinsics()?
+        },
         imu: ImuParams {
             mag_disturbance_ut: a.sensor.mag_disturbance,
             ..ImuParams::default()

@@ -373,6 +373,16 @@ impl VisualOdometry {
                 cur_px: Vector2::new(b.rect[0], b.rect[1]),
             });
         }
+        // Rolling shutter: each feature's ray turned to the middle row's
+        // instant, on the angular velocity of the prediction (this frame) and
+        // of the estimate that made the key frame (the reference), before
+        // the rigidity test: a turn shears distances between rows too.
+        let dt = t_s - self.prev_t_s;
+        let cur_omega = body_angular_velocity(&velocity, dt);
+        let rolling = self.intrinsics.readout_s > 0.0;
+        if rolling {
+            self.correct_rolling_shutter(&cur_omega, false);
+        }
         self.clique_finder.find_pairs(
             self.corr.iter().map(|c| (&c.ref_point, &c.cur_point)),
             self.config.clique_threshold_m,
@@ -380,14 +390,10 @@ impl VisualOdometry {
         );
         if self.config.subpixel {
             self.refine_clique_positions();
-        }
-        // Rolling shutter: each feature's ray turned to the middle row's
-        // instant, on the angular velocity of the prediction (this frame) and
-        // of the estimate that made the key frame (the reference).
-        let dt = t_s - self.prev_t_s;
-        let cur_omega = body_angular_velocity(&velocity, dt);
-        if self.intrinsics.readout_s > 0.0 {
-            self.correct_rolling_shutter(&cur_omega);
+            if rolling {
+                // The refined positions are raw image positions again.
+                self.correct_rolling_shutter(&cur_omega, true);
+            }
         }
         let t5 = Instant::now();
         times.clique_ms = ms(t4, t5);
@@ -581,28 +587,40 @@ impl VisualOdometry {
     /// Sub-pixel positions of the clique's current features: aligns each
     /// reference patch in the current image at the feature's level and
     /// updates the undistorted pixel used by the refinement.
-    /// Turns the clique's rays (points and undistorted pixels) to the
-    /// middle row's instant ([`to_middle_row`]).
-    fn correct_rolling_shutter(&mut self, cur_omega: &Vector3<f64>) {
+    /// Turns rays (points and undistorted pixels) to the middle row's
+    /// instant ([`to_middle_row`]): every match's, or with `clique_current`
+    /// only the current frame's rays of the clique (after the sub-pixel
+    /// refinement has set them from the image again).
+    fn correct_rolling_shutter(&mut self, cur_omega: &Vector3<f64>, clique_current: bool) {
         let (h, readout) = (self.intrinsics.height as f64, self.intrinsics.readout_s);
         let cam = self.cam;
         let project = |p: &Vector3<f64>| {
             Vector2::new(cam.f.0 * p.x / p.z + cam.c.0, cam.f.1 * p.y / p.z + cam.c.1)
         };
-        for &c in &self.clique {
+        let n = if clique_current {
+            self.clique.len()
+        } else {
+            self.corr.len()
+        };
+        for k in 0..n {
+            let c = if clique_current { self.clique[k] } else { k };
             let (i, j, _) = self.matches[c];
             let (a, b) = (
                 &self.reference.features[i as usize],
                 &self.current.features[j as usize],
             );
             let corr = &mut self.corr[c];
-            let r = to_middle_row(&corr.ref_point, a.y as f64, h, readout, &self.ref_omega);
             let q = to_middle_row(&corr.cur_point, b.y as f64, h, readout, cur_omega);
-            if r.z > 1e-3 && q.z > 1e-3 {
-                corr.ref_point = r;
+            if q.z > 1e-3 {
                 corr.cur_point = q;
-                corr.ref_px = project(&r);
                 corr.cur_px = project(&q);
+            }
+            if !clique_current {
+                let r = to_middle_row(&corr.ref_point, a.y as f64, h, readout, &self.ref_omega);
+                if r.z > 1e-3 {
+                    corr.ref_point = r;
+                    corr.ref_px = project(&r);
+                }
             }
         }
     }
@@ -629,8 +647,12 @@ impl VisualOdometry {
                 let (xn, yn) = k.undistort_pixel((x * s) as f64, (y * s) as f64);
                 self.corr[c].cur_px = Vector2::new(k.fx * xn + k.cx, k.fy * yn + k.cy);
                 // Keep the measured depth, on the refined ray.
-                let z = self.corr[c].cur_point.z;
+                let z = b.point.z;
                 self.corr[c].cur_point = Vector3::new(xn * z, yn * z, z);
+            } else {
+                // Unrefined: the detected position, as the image gave it.
+                self.corr[c].cur_px = Vector2::new(b.rect[0], b.rect[1]);
+                self.corr[c].cur_point = b.point;
             }
         }
     }
@@ -845,6 +867,73 @@ mod tests {
     use crate::sim::recording::walk_poses;
     use crate::sim::render::{RenderSettings, Renderer, RgbdFrame};
     use crate::sim::scene::LevelScene;
+
+    #[test]
+    fn the_rolling_shutter_model_recovers_a_fast_head_turn() {
+        // A rendered office view, then the same place turned at 150 deg/s
+        // about the camera's y axis (and a little about x), seen through a
+        // 28 ms rolling shutter; the gyroscope gives the rotation. With the
+        // shutter modelled the motion comes out much closer to the truth.
+        let building = wayfinder_api::samples::load("office")
+            .expect("sample")
+            .expect("valid");
+        let level = LevelScene::new(&building.levels[0]);
+        let poses = walk_poses(&building, &level, 1800).expect("poses");
+        let rolling = Intrinsics {
+            readout_s: 0.028,
+            ..Intrinsics::simulated_fr1()
+        };
+        let mut renderer = Renderer::new(&level, rolling);
+        let mut shutter = crate::sim::rolling_shutter::RollingShutter::new(rolling);
+        let dt = 1.0 / 30.0;
+        let omega = Vector3::new(0.4, 150f64.to_radians(), 0.0);
+        let a = poses[40];
+        let turn = Rotation3::new(omega * dt);
+        let b = Isometry3::from_parts(
+            a.translation,
+            a.rotation * UnitQuaternion::from_rotation_matrix(&turn),
+        );
+        let settings = |frame| RenderSettings {
+            seed: 4,
+            frame,
+            noisy: true,
+        };
+        let mut first = RgbdFrame::new(&rolling);
+        renderer.render_into(&a, &settings(0), &mut first);
+        let mut second = RgbdFrame::new(&rolling);
+        renderer.render_into(&b, &settings(1), &mut second);
+        shutter.apply(&mut second, &omega);
+        let truth = b.inverse() * a; // cur_from_ref
+        // The motion's error (m, deg), or None if tracking was lost.
+        let error = |k: Intrinsics| {
+            let mut vo = VisualOdometry::new(OdometryConfig::default(), k);
+            vo.reset(a);
+            vo.step(0.0, &first.rgb, &first.depth, 5000.0, None);
+            let out = vo.step(dt, &second.rgb, &second.depth, 5000.0, Some(turn.inverse()));
+            (out.health.state != TrackingState::Lost).then(|| {
+                let est = out.world_from_camera.inverse() * a;
+                (
+                    (est.translation.vector - truth.translation.vector).norm(),
+                    est.rotation.angle_to(&truth.rotation).to_degrees(),
+                )
+            })
+        };
+        let (t_model, r_model) = error(rolling).expect("tracked with the shutter modelled");
+        // As a global shutter the sheared rows break the rigidity test:
+        // tracking is lost, or the motion is worse.
+        if let Some((t_global, r_global)) = error(Intrinsics::simulated_fr1()) {
+            assert!(
+                t_model < 0.5 * t_global && r_model < 0.5 * r_global,
+                "modelled {:.1} mm {r_model:.3} deg; global shutter {:.1} mm {r_global:.3} deg",
+                1e3 * t_model,
+                1e3 * t_global
+            );
+        }
+        assert!(
+            t_model < 0.005 && r_model < 0.1,
+            "{t_model} m {r_model} deg"
+        );
+    }
 
     #[test]
     fn lost_tracking_is_reported_and_tracking_recovers() {

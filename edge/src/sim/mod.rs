@@ -9,6 +9,7 @@
 //! - [`imu`]: accelerometer, gyroscope and magnetometer from a trajectory.
 //! - [`walker`]: the person: body, head motion, cue following, collisions.
 //! - [`plan_view`]: top-down pictures of a level, paths and POIs.
+//! - [`rolling_shutter`]: the row-by-row exposure of Kinect-class cameras.
 //! - [`recording`]: writes a walk as a TUM RGB-D folder.
 //! - [`closed_loop`]: the pipeline guiding the walker (`simulate`).
 
@@ -19,6 +20,7 @@ pub mod imu;
 pub mod plan_view;
 pub mod recording;
 pub mod render;
+pub mod rolling_shutter;
 pub mod scene;
 pub mod texture;
 pub mod walker;

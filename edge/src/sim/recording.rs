@@ -211,6 +211,8 @@ pub fn record_walk(
     }
     let k = opts.intrinsics;
     let mut renderer = Renderer::new(level, k);
+    let mut shutter = super::rolling_shutter::RollingShutter::new(k);
+    let mut prev_pose: Option<Isometry3<f64>> = None;
     let mut imu = ImuSimulator::new(opts.imu, north_deg, opts.seed);
     let first = path.points[1] - path.points[0];
     let mut walker = Walker::new(
@@ -335,6 +337,13 @@ pub fn record_walk(
                 },
                 &mut frame,
             );
+            if k.readout_s > 0.0 {
+                // The head's angular velocity over the last tick (camera frame).
+                let omega = prev_pose.map_or(Vector3::zeros(), |p| {
+                    (p.rotation.inverse() * pose.rotation).scaled_axis() / dt
+                });
+                shutter.apply(&mut frame, &omega);
+            }
             render_ms.push(started.elapsed().as_secs_f64() * 1e3);
             let name = format!("{t:.6}.png");
             let _ = writeln!(rgb_txt, "{t:.6} rgb/{name}");
@@ -357,6 +366,7 @@ pub fn record_walk(
                 }
             }
         }
+        prev_pose = Some(pose);
         if tick < stand_ticks {
             walker.step_cued(level, dt); // No cue yet: standing still.
         } else {
