@@ -366,14 +366,14 @@ fn odometry_on_the_tum_excerpt_beats_libfovis_and_meets_the_targets() {
     // ATE 23.3 mm, RPE 0.0304 m/s and 1.943 deg/s, no lost frames. Issue 3's
     // targets: ATE <= 18 mm, RPE <= 0.022 m/s and 1.6 deg/s.
     // Ours (deterministic), with the fr1 camera's rolling shutter modelled
-    // (28 ms readout): ATE 8.1 mm, RPE 0.0143 m/s, 1.332 deg/s; asserted
+    // (28 ms readout): ATE 7.9 mm, RPE 0.0138 m/s, 1.272 deg/s; asserted
     // with 2 % headroom.
     let dir = tum_rpy();
     let (ate, rpe_t, rpe_r) =
         score_on_the_excerpt(&dir, None, OdometryConfig::default(), "default");
-    assert!(ate <= 0.0083, "ATE {ate:.4} m");
-    assert!(rpe_t <= 0.0146, "RPE {rpe_t:.4} m/s");
-    assert!(rpe_r <= 1.36, "RPE {rpe_r:.3} deg/s");
+    assert!(ate <= 0.0081, "ATE {ate:.4} m");
+    assert!(rpe_t <= 0.0141, "RPE {rpe_t:.4} m/s");
+    assert!(rpe_r <= 1.30, "RPE {rpe_r:.3} deg/s");
 
     // FOVIS's camera model (a global shutter) on the same frames: as good
     // as libfovis on ATE; ours 23.1 mm, 0.0334 m/s, 1.966 deg/s.
@@ -392,9 +392,9 @@ fn odometry_on_the_tum_excerpt_beats_libfovis_and_meets_the_targets() {
     assert!(rpe_r <= 2.0, "global-shutter RPE {rpe_r:.3} deg/s");
 
     // The options that stay off by default (README) still beat libfovis on
-    // all three: photometric refinement 13.6 mm, 0.0286 m/s, 1.673 deg/s;
-    // the constant-velocity prior at 1 m/s² 10.3 mm, 0.0192 m/s,
-    // 1.409 deg/s (2 % headroom).
+    // all three: photometric refinement 13.6 mm, 0.0286 m/s, 1.658 deg/s;
+    // the constant-velocity prior at 1 m/s² 10.9 mm, 0.0199 m/s,
+    // 1.395 deg/s (2 % headroom).
     let photometric = OdometryConfig {
         photometric: true,
         ..OdometryConfig::default()
@@ -402,15 +402,15 @@ fn odometry_on_the_tum_excerpt_beats_libfovis_and_meets_the_targets() {
     let (ate, rpe_t, rpe_r) = score_on_the_excerpt(&dir, None, photometric, "photometric");
     assert!(ate <= 0.0139, "photometric ATE {ate:.4} m");
     assert!(rpe_t <= 0.0292, "photometric RPE {rpe_t:.4} m/s");
-    assert!(rpe_r <= 1.71, "photometric RPE {rpe_r:.3} deg/s");
+    assert!(rpe_r <= 1.69, "photometric RPE {rpe_r:.3} deg/s");
     let prior = OdometryConfig {
         motion_prior_accel_mps2: Some(1.0),
         ..OdometryConfig::default()
     };
     let (ate, rpe_t, rpe_r) = score_on_the_excerpt(&dir, None, prior, "motion prior");
-    assert!(ate <= 0.0106, "motion-prior ATE {ate:.4} m");
-    assert!(rpe_t <= 0.0196, "motion-prior RPE {rpe_t:.4} m/s");
-    assert!(rpe_r <= 1.44, "motion-prior RPE {rpe_r:.3} deg/s");
+    assert!(ate <= 0.0112, "motion-prior ATE {ate:.4} m");
+    assert!(rpe_t <= 0.0204, "motion-prior RPE {rpe_t:.4} m/s");
+    assert!(rpe_r <= 1.43, "motion-prior RPE {rpe_r:.3} deg/s");
 }
 
 fn check_with_evo(groundtruth: &Path, poses: usize, walked_m: f64) {

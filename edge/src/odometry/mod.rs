@@ -355,7 +355,9 @@ impl VisualOdometry {
         let t3 = Instant::now();
         times.rotation_ms = ms(t2, t3);
 
-        self.match_features(&predicted);
+        let dt = t_s - self.prev_t_s;
+        let cur_omega = body_angular_velocity(&velocity, dt);
+        self.match_features(&predicted, &cur_omega);
         let t4 = Instant::now();
         times.matching_ms = ms(t3, t4);
         let matches = self.matches.len();
@@ -377,8 +379,6 @@ impl VisualOdometry {
         // instant, on the angular velocity of the prediction (this frame) and
         // of the estimate that made the key frame (the reference), before
         // the rigidity test: a turn shears distances between rows too.
-        let dt = t_s - self.prev_t_s;
-        let cur_omega = body_angular_velocity(&velocity, dt);
         let rolling = self.intrinsics.readout_s > 0.0;
         if rolling {
             self.correct_rolling_shutter(&cur_omega, false);
@@ -493,8 +493,9 @@ impl VisualOdometry {
     /// Mutual-best SAD matches of reference features to current features of
     /// the same level near their predicted positions; fills `self.matches`
     /// with (reference index, current index, SAD), best first, capped.
-    fn match_features(&mut self, cur_from_ref: &Isometry3<f64>) {
+    fn match_features(&mut self, cur_from_ref: &Isometry3<f64>, cur_omega: &Vector3<f64>) {
         let k = self.intrinsics;
+        let hf = k.height as f64;
         let (w, h) = (k.width as usize, k.height as usize);
         let cols = self.grid_cols;
         let rows = h.div_ceil(GRID_CELL_PX);
@@ -535,9 +536,25 @@ impl VisualOdometry {
         self.matches.clear();
         let r = self.config.search_radius_px;
         for (i, a) in self.reference.features.iter().enumerate() {
-            let p = cur_from_ref * Point3::from(a.point);
+            // Through the rolling shutter if there is one: from the key
+            // frame's row to its middle row, across the motion, then to the
+            // current row the point lands on (one step of the fixed point).
+            let rolling = k.readout_s > 0.0;
+            let seen = if rolling {
+                to_middle_row(&a.point, a.y as f64, hf, k.readout_s, &self.ref_omega)
+            } else {
+                a.point
+            };
+            let mut p = (cur_from_ref * Point3::from(seen)).coords;
             if p.z <= 0.05 {
                 continue;
+            }
+            if rolling {
+                let (_, v_mid) = k.distort_to_pixel(p.x / p.z, p.y / p.z);
+                p = to_middle_row(&p, v_mid, hf, -k.readout_s, cur_omega);
+                if p.z <= 0.05 {
+                    continue;
+                }
             }
             let (u, v) = k.distort_to_pixel(p.x / p.z, p.y / p.z);
             if u < -r || v < -r || u > w as f64 + r || v > h as f64 + r {
