@@ -535,11 +535,11 @@ impl VisualOdometry {
             .resize(self.current.features.len(), (u32::MAX, u32::MAX));
         self.matches.clear();
         let r = self.config.search_radius_px;
+        let rolling = k.readout_s > 0.0;
         for (i, a) in self.reference.features.iter().enumerate() {
             // Through the rolling shutter if there is one: from the key
             // frame's row to its middle row, across the motion, then to the
             // current row the point lands on (one step of the fixed point).
-            let rolling = k.readout_s > 0.0;
             let seen = if rolling {
                 to_middle_row(&a.point, a.y as f64, hf, k.readout_s, &self.ref_omega)
             } else {
