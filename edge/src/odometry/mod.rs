@@ -181,9 +181,6 @@ pub struct VisualOdometry {
     centre_filter: motion_prior::CentreFilter,
     /// Time of the previous frame, s.
     prev_t_s: f64,
-    /// The key frame's angular velocity (camera frame, rad/s), for its
-    /// rolling shutter.
-    ref_omega: Vector3<f64>,
 }
 
 /// Largest plausible head motion between two frames at 30 Hz: 0.3 m (9 m/s)
@@ -249,7 +246,6 @@ impl VisualOdometry {
                 config.motion_prior_accel_mps2.unwrap_or(0.0),
             ),
             prev_t_s: f64::NAN,
-            ref_omega: Vector3::zeros(),
         }
     }
 
@@ -262,7 +258,6 @@ impl VisualOdometry {
         self.velocity = Isometry3::identity();
         self.centre_filter.reset();
         self.prev_t_s = f64::NAN;
-        self.ref_omega = Vector3::zeros();
     }
 
     /// The current pose estimate.
@@ -296,9 +291,8 @@ impl VisualOdometry {
         if !self.has_reference {
             self.template
                 .set_reference(&self.current.pyramid.levels[PYRAMID_LEVELS - 1]);
-            self.make_current_the_reference(depth, depth_scale);
             // The first key frame's motion is unknown.
-            self.ref_omega = Vector3::zeros();
+            self.make_current_the_reference(depth, depth_scale, &Vector3::zeros());
             times.total_ms = ms(t0, Instant::now());
             let state = if features >= self.config.min_inliers {
                 TrackingState::Ok
@@ -362,26 +356,36 @@ impl VisualOdometry {
         times.matching_ms = ms(t3, t4);
         let matches = self.matches.len();
 
+        // Rolling shutter: the current frame's rays are turned to its
+        // middle row's instant on the prediction's angular velocity (the key
+        // frame's were when it became one), before the rigidity test: a turn
+        // shears distances between rows too.
+        let k = self.intrinsics;
+        let rolling = k.readout_s > 0.0;
         self.corr.clear();
         for &(i, j, _) in &self.matches {
             let (a, b) = (
                 &self.reference.features[i as usize],
                 &self.current.features[j as usize],
             );
+            let (cur_point, cur_px) = if rolling {
+                let p = to_middle_row(
+                    &b.point,
+                    b.y as f64,
+                    k.height as f64,
+                    k.readout_s,
+                    &cur_omega,
+                );
+                (p, self.cam.project(&p))
+            } else {
+                (b.point, Vector2::new(b.rect[0], b.rect[1]))
+            };
             self.corr.push(Correspondence {
                 ref_point: a.point,
-                cur_point: b.point,
+                cur_point,
                 ref_px: Vector2::new(a.rect[0], a.rect[1]),
-                cur_px: Vector2::new(b.rect[0], b.rect[1]),
+                cur_px,
             });
-        }
-        // Rolling shutter: each feature's ray turned to the middle row's
-        // instant, on the angular velocity of the prediction (this frame) and
-        // of the estimate that made the key frame (the reference), before
-        // the rigidity test: a turn shears distances between rows too.
-        let rolling = self.intrinsics.readout_s > 0.0;
-        if rolling {
-            self.correct_rolling_shutter(&cur_omega, false);
         }
         self.clique_finder.find_pairs(
             self.corr.iter().map(|c| (&c.ref_point, &c.cur_point)),
@@ -389,11 +393,7 @@ impl VisualOdometry {
             &mut self.clique,
         );
         if self.config.subpixel {
-            self.refine_clique_positions();
-            if rolling {
-                // The refined positions are raw image positions again.
-                self.correct_rolling_shutter(&cur_omega, true);
-            }
+            self.refine_clique_positions(&cur_omega);
         }
         let t5 = Instant::now();
         times.clique_ms = ms(t4, t5);
@@ -420,8 +420,8 @@ impl VisualOdometry {
                 };
                 let new_keyframe = inliers < self.config.keyframe_inliers;
                 if new_keyframe {
-                    self.ref_omega = body_angular_velocity(&self.velocity, dt);
-                    self.make_current_the_reference(depth, depth_scale);
+                    let omega = body_angular_velocity(&self.velocity, dt);
+                    self.make_current_the_reference(depth, depth_scale, &omega);
                 } else {
                     self.prev_from_ref = cur_from_ref;
                 }
@@ -453,8 +453,7 @@ impl VisualOdometry {
                 // good frame matches against it.
                 let new_keyframe = features >= 2 * self.config.min_inliers;
                 if new_keyframe {
-                    self.ref_omega = cur_omega;
-                    self.make_current_the_reference(depth, depth_scale);
+                    self.make_current_the_reference(depth, depth_scale, &cur_omega);
                 }
                 Health {
                     state: TrackingState::Lost,
@@ -475,8 +474,28 @@ impl VisualOdometry {
         }
     }
 
-    fn make_current_the_reference(&mut self, depth: &[u16], depth_scale: f64) {
+    /// The current frame becomes the key frame; `omega` is its angular
+    /// velocity (camera frame, rad/s), by which its features' rays are
+    /// turned to the middle row's instant once, here, for the key frame's
+    /// whole life (their image positions `x`, `y` stay as detected).
+    fn make_current_the_reference(
+        &mut self,
+        depth: &[u16],
+        depth_scale: f64,
+        omega: &Vector3<f64>,
+    ) {
         std::mem::swap(&mut self.reference, &mut self.current);
+        let k = self.intrinsics;
+        if k.readout_s > 0.0 && *omega != Vector3::zeros() {
+            let h = k.height as f64;
+            for f in &mut self.reference.features {
+                f.point = to_middle_row(&f.point, f.y as f64, h, k.readout_s, omega);
+                f.rect = [
+                    k.fx * f.point.x / f.point.z + k.cx,
+                    k.fy * f.point.y / f.point.z + k.cy,
+                ];
+            }
+        }
         if self.config.photometric {
             let w0 = self.intrinsics.width as usize;
             let s = 1usize << PHOTOMETRIC_LEVEL;
@@ -537,15 +556,11 @@ impl VisualOdometry {
         let r = self.config.search_radius_px;
         let rolling = k.readout_s > 0.0;
         for (i, a) in self.reference.features.iter().enumerate() {
-            // Through the rolling shutter if there is one: from the key
-            // frame's row to its middle row, across the motion, then to the
-            // current row the point lands on (one step of the fixed point).
-            let seen = if rolling {
-                to_middle_row(&a.point, a.y as f64, hf, k.readout_s, &self.ref_omega)
-            } else {
-                a.point
-            };
-            let mut p = (cur_from_ref * Point3::from(seen)).coords;
+            // Through the rolling shutter if there is one: the key frame's
+            // rays are at its middle row's instant already; across the
+            // motion, then to the current row the point lands on (one step
+            // of the fixed point).
+            let mut p = (cur_from_ref * Point3::from(a.point)).coords;
             if p.z <= 0.05 {
                 continue;
             }
@@ -604,45 +619,9 @@ impl VisualOdometry {
     /// Sub-pixel positions of the clique's current features: aligns each
     /// reference patch in the current image at the feature's level and
     /// updates the undistorted pixel used by the refinement.
-    /// Turns rays (points and undistorted pixels) to the middle row's
-    /// instant ([`to_middle_row`]): every match's, or with `clique_current`
-    /// only the current frame's rays of the clique (after the sub-pixel
-    /// refinement has set them from the image again).
-    fn correct_rolling_shutter(&mut self, cur_omega: &Vector3<f64>, clique_current: bool) {
-        let (h, readout) = (self.intrinsics.height as f64, self.intrinsics.readout_s);
-        let cam = self.cam;
-        let project = |p: &Vector3<f64>| {
-            Vector2::new(cam.f.0 * p.x / p.z + cam.c.0, cam.f.1 * p.y / p.z + cam.c.1)
-        };
-        let n = if clique_current {
-            self.clique.len()
-        } else {
-            self.corr.len()
-        };
-        for k in 0..n {
-            let c = if clique_current { self.clique[k] } else { k };
-            let (i, j, _) = self.matches[c];
-            let (a, b) = (
-                &self.reference.features[i as usize],
-                &self.current.features[j as usize],
-            );
-            let corr = &mut self.corr[c];
-            let q = to_middle_row(&corr.cur_point, b.y as f64, h, readout, cur_omega);
-            if q.z > 1e-3 {
-                corr.cur_point = q;
-                corr.cur_px = project(&q);
-            }
-            if !clique_current {
-                let r = to_middle_row(&corr.ref_point, a.y as f64, h, readout, &self.ref_omega);
-                if r.z > 1e-3 {
-                    corr.ref_point = r;
-                    corr.ref_px = project(&r);
-                }
-            }
-        }
-    }
-
-    fn refine_clique_positions(&mut self) {
+    /// Sub-pixel positions of the clique's current features (their rays
+    /// turned through the rolling shutter by `cur_omega`, if there is one).
+    fn refine_clique_positions(&mut self, cur_omega: &Vector3<f64>) {
         let k = self.intrinsics;
         for &c in &self.clique {
             let (i, j, _) = self.matches[c];
@@ -662,14 +641,18 @@ impl VisualOdometry {
                 b.y / s,
             ) {
                 let (xn, yn) = k.undistort_pixel((x * s) as f64, (y * s) as f64);
-                self.corr[c].cur_px = Vector2::new(k.fx * xn + k.cx, k.fy * yn + k.cy);
                 // Keep the measured depth, on the refined ray.
                 let z = b.point.z;
-                self.corr[c].cur_point = Vector3::new(xn * z, yn * z, z);
-            } else {
-                // Unrefined: the detected position, as the image gave it.
-                self.corr[c].cur_px = Vector2::new(b.rect[0], b.rect[1]);
-                self.corr[c].cur_point = b.point;
+                let p = Vector3::new(xn * z, yn * z, z);
+                let corr = &mut self.corr[c];
+                if k.readout_s > 0.0 {
+                    corr.cur_point =
+                        to_middle_row(&p, b.y as f64, k.height as f64, k.readout_s, cur_omega);
+                    corr.cur_px = self.cam.project(&corr.cur_point);
+                } else {
+                    corr.cur_point = p;
+                    corr.cur_px = Vector2::new(k.fx * xn + k.cx, k.fy * yn + k.cy);
+                }
             }
         }
     }

@@ -33,8 +33,9 @@ pub struct Pinhole {
 }
 
 impl Pinhole {
+    /// The pixel of a camera-frame point.
     #[inline]
-    fn project(&self, p: &Vector3<f64>) -> Vector2<f64> {
+    pub fn project(&self, p: &Vector3<f64>) -> Vector2<f64> {
         Vector2::new(
             self.f.0 * p.x / p.z + self.c.0,
             self.f.1 * p.y / p.z + self.c.1,
