@@ -324,29 +324,22 @@ fn slow_office_walk(
 fn odometry_allocates_nothing_per_frame_after_warm_up() {
     use wayfinder_edge::odometry::{OdometryConfig, TrackingState, VisualOdometry};
     let (k, _, _, frames) = slow_office_walk(60, 3);
-    // As FOVIS does, and with the motion prior (fused per frame).
-    let prior = OdometryConfig {
-        motion_prior_accel_mps2: Some(1.0),
-        ..OdometryConfig::default()
-    };
-    for config in [OdometryConfig::default(), prior] {
-        let mut vo = VisualOdometry::new(config, k);
-        for (i, f) in frames[..20].iter().enumerate() {
-            vo.step(i as f64 / 30.0, &f.rgb, &f.depth, 5000.0, None);
-        }
-        let before = allocations();
-        let mut lost = 0;
-        for (i, f) in frames.iter().enumerate().skip(20) {
-            let out = vo.step(i as f64 / 30.0, &f.rgb, &f.depth, 5000.0, None);
-            lost += (out.health.state == TrackingState::Lost) as usize;
-        }
-        assert_eq!(
-            allocations() - before,
-            0,
-            "allocations over 40 odometry frames ({config:?})"
-        );
-        assert_eq!(lost, 0, "tracking held on the slow walk ({config:?})");
+    let mut vo = VisualOdometry::new(OdometryConfig::default(), k);
+    for (i, f) in frames[..20].iter().enumerate() {
+        vo.step(i as f64 / 30.0, &f.rgb, &f.depth, 5000.0, None);
     }
+    let before = allocations();
+    let mut lost = 0;
+    for (i, f) in frames.iter().enumerate().skip(20) {
+        let out = vo.step(i as f64 / 30.0, &f.rgb, &f.depth, 5000.0, None);
+        lost += (out.health.state == TrackingState::Lost) as usize;
+    }
+    assert_eq!(
+        allocations() - before,
+        0,
+        "allocations over 40 odometry frames"
+    );
+    assert_eq!(lost, 0, "tracking held on the slow walk");
 }
 
 #[test]

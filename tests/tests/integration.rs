@@ -391,10 +391,9 @@ fn odometry_on_the_tum_excerpt_beats_libfovis_and_meets_the_targets() {
     assert!(rpe_t <= 0.034, "global-shutter RPE {rpe_t:.4} m/s");
     assert!(rpe_r <= 2.0, "global-shutter RPE {rpe_r:.3} deg/s");
 
-    // The options that stay off by default (README) still beat libfovis on
-    // all three: photometric refinement 13.6 mm, 0.0286 m/s, 1.658 deg/s;
-    // the constant-velocity prior at 1 m/s² 10.9 mm, 0.0199 m/s,
-    // 1.395 deg/s (2 % headroom).
+    // The photometric refinement (off by default, README) still beats
+    // libfovis on all three: 13.6 mm, 0.0286 m/s, 1.658 deg/s (2 %
+    // headroom).
     let photometric = OdometryConfig {
         photometric: true,
         ..OdometryConfig::default()
@@ -403,14 +402,6 @@ fn odometry_on_the_tum_excerpt_beats_libfovis_and_meets_the_targets() {
     assert!(ate <= 0.0139, "photometric ATE {ate:.4} m");
     assert!(rpe_t <= 0.0292, "photometric RPE {rpe_t:.4} m/s");
     assert!(rpe_r <= 1.69, "photometric RPE {rpe_r:.3} deg/s");
-    let prior = OdometryConfig {
-        motion_prior_accel_mps2: Some(1.0),
-        ..OdometryConfig::default()
-    };
-    let (ate, rpe_t, rpe_r) = score_on_the_excerpt(&dir, None, prior, "motion prior");
-    assert!(ate <= 0.0112, "motion-prior ATE {ate:.4} m");
-    assert!(rpe_t <= 0.0204, "motion-prior RPE {rpe_t:.4} m/s");
-    assert!(rpe_r <= 1.43, "motion-prior RPE {rpe_r:.3} deg/s");
 }
 
 fn check_with_evo(groundtruth: &Path, poses: usize, walked_m: f64) {

@@ -248,9 +248,6 @@ pub struct OdometryArgs {
     /// Refine each motion photometrically at 1/4 scale (see the README for its measured effect).
     #[arg(long)]
     photometric: bool,
-    /// Acceleration noise of the camera-centre motion prior, m/s² (default 0: no prior, as FOVIS; see the README for its measured effect).
-    #[arg(long)]
-    motion_prior_accel: Option<f64>,
     /// Rolling-shutter readout of the colour camera, ms (default: the camera's; 28 for fr1/fr2/fr3, 0 for the simulator's global shutter).
     #[arg(long)]
     readout_ms: Option<f64>,
@@ -583,14 +580,6 @@ fn odometry(a: OdometryArgs) -> Result<()> {
     let use_gyro = !a.no_gyro && !seq.gyroscope.is_empty();
     let cfg = OdometryConfig {
         photometric: a.photometric,
-        motion_prior_accel_mps2: match a.motion_prior_accel {
-            None => OdometryConfig::default().motion_prior_accel_mps2,
-            Some(0.0) => None,
-            Some(v) if v > 0.0 && v.is_finite() => Some(v),
-            Some(v) => bail!(
-                "--motion-prior-accel {v}: must be a positive acceleration in m/s², or 0 for none"
-            ),
-        },
         ..OdometryConfig::default()
     };
     let mut vo = VisualOdometry::new(cfg, k);

@@ -23,7 +23,6 @@
 pub mod clique;
 pub mod features;
 pub mod initial_rotation;
-pub mod motion_prior;
 pub mod photometric;
 pub mod refine;
 pub mod subpixel;
@@ -67,10 +66,6 @@ pub struct OdometryConfig {
     /// Refine the motion photometrically after the feature estimate (off:
     /// better on fr1/rpy, worse on simulated walks, +1.2 ms; README).
     pub photometric: bool,
-    /// Fuse a constant-velocity prior on the camera centre into each
-    /// estimate, with this acceleration noise (m/s²); `None`: off, as FOVIS
-    /// (better on fr1/rpy, worse ATE on simulated walks; README).
-    pub motion_prior_accel_mps2: Option<f64>,
 }
 
 impl Default for OdometryConfig {
@@ -87,7 +82,6 @@ impl Default for OdometryConfig {
             max_matches: 600,
             subpixel: true,
             photometric: false,
-            motion_prior_accel_mps2: None,
         }
     }
 }
@@ -178,7 +172,6 @@ pub struct VisualOdometry {
     inliers: Vec<usize>,
     clique_finder: CliqueFinder,
     photometric: photometric::PhotometricTemplate,
-    centre_filter: motion_prior::CentreFilter,
     /// Time of the previous frame, s.
     prev_t_s: f64,
 }
@@ -242,9 +235,6 @@ impl VisualOdometry {
                 PHOTOMETRIC_LEVEL,
                 w * h,
             ),
-            centre_filter: motion_prior::CentreFilter::new(
-                config.motion_prior_accel_mps2.unwrap_or(0.0),
-            ),
             prev_t_s: f64::NAN,
         }
     }
@@ -256,7 +246,6 @@ impl VisualOdometry {
         self.world_from_reference = world_from_camera;
         self.prev_from_ref = Isometry3::identity();
         self.velocity = Isometry3::identity();
-        self.centre_filter.reset();
         self.prev_t_s = f64::NAN;
     }
 
@@ -300,14 +289,6 @@ impl VisualOdometry {
                 TrackingState::Lost
             };
             self.has_reference = state != TrackingState::Lost;
-            if self.config.motion_prior_accel_mps2.is_some() {
-                // The start pose is given: its centre is exact, its velocity unknown.
-                self.centre_filter.start(
-                    t_s,
-                    self.world_from_camera.translation.vector,
-                    nalgebra::Matrix3::identity() * 1e-8,
-                );
-            }
             let health = Health {
                 state,
                 features,
@@ -398,7 +379,7 @@ impl VisualOdometry {
         let t5 = Instant::now();
         times.clique_ms = ms(t4, t5);
 
-        let mut estimate = self.estimate_motion(t_s);
+        let mut estimate = self.estimate_motion();
         if self.config.photometric
             && let Some((m, _)) = estimate.as_mut()
         {
@@ -435,7 +416,6 @@ impl VisualOdometry {
                 }
             }
             None => {
-                self.centre_filter.reset();
                 // Lost: say so, and track on from here. With a gyroscope the
                 // pose is carried on by dead reckoning (gyro rotation, the
                 // last velocity's translation, fading); without one it stays.
@@ -659,7 +639,7 @@ impl VisualOdometry {
 
     /// Horn on the clique, refinement, outlier removal, refinement again.
     /// Returns `cur_from_ref` and the inliers' mean reprojection error.
-    fn estimate_motion(&mut self, t_s: f64) -> Option<(Isometry3<f64>, f64)> {
+    fn estimate_motion(&mut self) -> Option<(Isometry3<f64>, f64)> {
         self.inliers.clear();
         if self.clique.len() < self.config.min_inliers {
             return None;
@@ -680,10 +660,7 @@ impl VisualOdometry {
         if self.inliers.len() < self.config.min_inliers {
             return None;
         }
-        let fit = refine(&mut m, &self.corr, &self.inliers, &self.cam, 6)?;
-        if self.config.motion_prior_accel_mps2.is_some() {
-            self.fuse_motion_prior(t_s, &mut m, &fit);
-        }
+        refine(&mut m, &self.corr, &self.inliers, &self.cam, 6)?;
         let mut sum = 0.0;
         for &i in &self.inliers {
             let (f, b) = reprojection_errors(&m, &self.corr[i], &self.cam);
@@ -699,87 +676,6 @@ impl VisualOdometry {
             return None;
         }
         Some((m, mean))
-    }
-}
-
-impl VisualOdometry {
-    /// Fuses the centre filter's prior into `cur_from_ref` (one linear
-    /// step on the fit's normal equations plus the prior; the rotation moves
-    /// with the centre along the fit's weak directions) and updates the
-    /// filter. A prediction the measurement disagrees with beyond the gate
-    /// restarts the filter at the measurement.
-    fn fuse_motion_prior(&mut self, t_s: f64, m: &mut Isometry3<f64>, fit: &refine::Fit) {
-        use nalgebra::{Matrix3, Matrix3x6};
-        // Pixel noise from the residuals; forward and backward residuals
-        // share their pixels, so the fit counts each observation twice.
-        let dof = fit.residuals.saturating_sub(6).max(1) as f64;
-        let sigma2 = (fit.cost / dof).max(1e-4);
-        // The formal covariance knows the fit's weak directions but not its
-        // correlated errors (key-frame depth, calibration, rolling shutter):
-        // the filter scales it to what the innovations show.
-        let scale = self.centre_filter.measurement_scale();
-        let info = fit.hessian / (2.0 * sigma2 * scale);
-        let Some(cov_delta) = info.try_inverse() else {
-            self.centre_filter.reset();
-            return;
-        };
-        // The centre c = -R^T t of the current camera in the key frame
-        // moves by -R^T v under exp(delta) M.
-        let r = m.rotation.to_rotation_matrix().into_inner();
-        let mut j = Matrix3x6::<f64>::zeros();
-        j.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-r.transpose()));
-        let centre_ref = -(r.transpose() * m.translation.vector);
-        let meas_cov_ref = j * cov_delta * j.transpose();
-        let r_wr = self
-            .world_from_reference
-            .rotation
-            .to_rotation_matrix()
-            .into_inner();
-        let to_world = |c: &Vector3<f64>| self.world_from_reference * Point3::from(*c);
-        let cov_to_world = |c: &Matrix3<f64>| r_wr * c * r_wr.transpose();
-        let Some(prior) = self.centre_filter.predict(t_s) else {
-            self.centre_filter.start(
-                t_s,
-                to_world(&centre_ref).coords,
-                cov_to_world(&meas_cov_ref),
-            );
-            return;
-        };
-        let prior_ref = self
-            .world_from_reference
-            .inverse_transform_point(&Point3::from(prior.centre))
-            .coords;
-        let prior_cov_ref = r_wr.transpose() * prior.centre_cov * r_wr;
-        let innovation = centre_ref - prior_ref;
-        let gate = motion_prior::mahalanobis2(&innovation, &(prior_cov_ref + meas_cov_ref));
-        if prior.informed {
-            self.centre_filter.adapt_measurement_scale(gate);
-        }
-        let Some(prior_info) = prior_cov_ref.try_inverse() else {
-            self.centre_filter.reset();
-            return;
-        };
-        if gate > motion_prior::GATE_CHI2 {
-            self.centre_filter.start(
-                t_s,
-                to_world(&centre_ref).coords,
-                cov_to_world(&meas_cov_ref),
-            );
-            return;
-        }
-        // min 1/2 d^T I d + 1/2 (e + J d)^T L (e + J d).
-        let a = info + j.transpose() * prior_info * j;
-        let Some(a_inv) = a.try_inverse() else {
-            self.centre_filter.reset();
-            return;
-        };
-        let delta = -(a_inv * (j.transpose() * (prior_info * innovation)));
-        *m = refine::motion_step(&delta) * *m;
-        let centre =
-            -(m.rotation.to_rotation_matrix().into_inner().transpose() * m.translation.vector);
-        let cov = j * a_inv * j.transpose();
-        self.centre_filter
-            .update(&prior, to_world(&centre).coords, cov_to_world(&cov));
     }
 }
 

@@ -91,30 +91,15 @@ fn huber(r: f64) -> f64 {
     if r <= KNEE_PX { 1.0 } else { KNEE_PX / r }
 }
 
-/// The normal equations of the last refinement step, for the uncertainty
-/// of the estimate.
-#[derive(Debug, Clone, Copy)]
-pub struct Fit {
-    /// Gauss-Newton Hessian `J^T W J` over `delta = (v, omega)`, px² per
-    /// unit of delta².
-    pub hessian: Matrix6<f64>,
-    /// Sum of the weighted squared residuals, px².
-    pub cost: f64,
-    /// Number of residual components (two per projected point).
-    pub residuals: usize,
-}
-
 /// Gauss-Newton (iteratively reweighted, Huber) refinement of `m` over the
-/// correspondences `inliers`. Returns the last step's normal equations, or
-/// `None` if the system was degenerate.
+/// correspondences `inliers`. Returns `None` if the system was degenerate.
 pub fn refine(
     m: &mut Isometry3<f64>,
     corr: &[Correspondence],
     inliers: &[usize],
     cam: &Pinhole,
     iterations: usize,
-) -> Option<Fit> {
-    let mut fit = None;
+) -> Option<()> {
     for _ in 0..iterations {
         // Normal equations from explicit Jacobian rows (21 upper-triangle
         // entries of H): for a perturbation exp(delta) M, a forward point
@@ -123,12 +108,9 @@ pub fn refine(
         // -R^T (v + omega x c), so with e = R a the row is [-e, e x c].
         let mut upper = [0.0f64; 21];
         let mut g = [0.0f64; 6];
-        let (mut cost, mut residuals) = (0.0, 0);
         let r = m.rotation.to_rotation_matrix();
         let r = r.matrix();
         let mut add = |j: [f64; 6], e: f64, w: f64| {
-            cost += w * e * e;
-            residuals += 1;
             let mut k = 0;
             for a in 0..6 {
                 let wa = w * j[a];
@@ -179,16 +161,11 @@ pub fn refine(
             return None;
         }
         *m = motion_step(&delta) * *m;
-        fit = Some(Fit {
-            hessian: h,
-            cost,
-            residuals,
-        });
         if delta.norm() < 1e-7 {
             break;
         }
     }
-    fit
+    Some(())
 }
 
 #[cfg(test)]
