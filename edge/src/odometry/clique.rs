@@ -75,7 +75,7 @@ impl CliqueFinder {
         let words = self.words;
         self.adjacency.clear();
         self.adjacency.resize(n * words, 0);
-        self.degree.clear();
+        // Every degree is written below.
         self.degree.resize(n, 0);
         // Pairwise distances in single precision, structure of arrays: for
         // each match, a vectorised pass over the later ones gives a row of

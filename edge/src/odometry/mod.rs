@@ -764,17 +764,24 @@ mod tests {
     use crate::sim::render::{RenderSettings, Renderer, RgbdFrame};
     use crate::sim::scene::LevelScene;
 
+    /// The sample office's ground floor and camera poses along a scripted
+    /// walk through it.
+    fn office_walk() -> (LevelScene, Vec<Isometry3<f64>>) {
+        let building = wayfinder_api::samples::load("office")
+            .expect("sample")
+            .expect("valid");
+        let level = LevelScene::new(&building.levels[0]);
+        let poses = walk_poses(&building, &level, 1800).expect("poses");
+        (level, poses)
+    }
+
     #[test]
     fn the_rolling_shutter_model_recovers_a_fast_head_turn() {
         // A rendered office view, then the same place turned at 150 deg/s
         // about the camera's y axis (and a little about x), seen through a
         // 28 ms rolling shutter; the gyroscope gives the rotation. With the
         // shutter modelled the motion comes out much closer to the truth.
-        let building = wayfinder_api::samples::load("office")
-            .expect("sample")
-            .expect("valid");
-        let level = LevelScene::new(&building.levels[0]);
-        let poses = walk_poses(&building, &level, 1800).expect("poses");
+        let (level, poses) = office_walk();
         let rolling = Intrinsics {
             readout_s: 0.028,
             ..Intrinsics::simulated_fr1()
@@ -833,12 +840,8 @@ mod tests {
 
     #[test]
     fn lost_tracking_is_reported_and_tracking_recovers() {
-        let building = wayfinder_api::samples::load("office")
-            .expect("sample")
-            .expect("valid");
-        let level = LevelScene::new(&building.levels[0]);
+        let (level, poses) = office_walk();
         let k = Intrinsics::simulated_fr1();
-        let poses = walk_poses(&building, &level, 1800).expect("poses");
         let mut renderer = Renderer::new(&level, k);
         let mut vo = VisualOdometry::new(OdometryConfig::default(), k);
         let mut frame = RgbdFrame::new(&k);

@@ -496,8 +496,11 @@ mod tests {
                     g.data[y * w + x] = (block * 30 + noise) as u8;
                 }
             }
+            // One score buffer for every threshold: the detector must leave
+            // it zeroed for the next call.
+            let mut scores = Vec::new();
             for threshold in [5u8, 12, 25, 60] {
-                let (mut scores, mut out) = (Vec::new(), Vec::new());
+                let mut out = Vec::new();
                 detect_into(&g, threshold, 4, &mut scores, &mut out);
                 let expected = reference_detect(&g, threshold, 4);
                 assert!(!expected.is_empty() || threshold == 60);

@@ -125,7 +125,7 @@ fn row_taps(row: &[u16], step: usize, out: &mut [u8]) {
 }
 
 /// Separable 5-tap binomial blur [1 4 6 4 1] / 16 (a Gaussian with sigma
-/// about 1 pixel), borders clamped. `tmp` holds the horizontal pass.
+/// about 1 pixel), borders clamped. `tmp` holds one row of vertical sums.
 pub fn blur_into(src: &Gray, tmp: &mut Vec<u16>, dst: &mut Gray) {
     blur_step_into(src, 1, tmp, dst);
 }
@@ -183,7 +183,7 @@ impl Pyramid {
             .collect();
         Pyramid {
             levels,
-            tmp: Vec::with_capacity(width * height),
+            tmp: Vec::with_capacity(width),
         }
     }
 
@@ -203,11 +203,12 @@ mod tests {
 
     #[test]
     fn grey_is_the_mean_of_the_channels_rounded_down() {
-        // Every channel sum, and a width that leaves a remainder block.
-        let rgb: Vec<u8> = (0..3 * 800usize)
+        // Every channel sum, and a pixel count (41 x 20 = 820) that leaves
+        // a partial block of 16 for the remainder loop.
+        let rgb: Vec<u8> = (0..3 * 820usize)
             .map(|i| ((i * 37 + i / 3 * 11) % 256) as u8)
             .collect();
-        let mut g = Gray::new(40, 20);
+        let mut g = Gray::new(41, 20);
         gray_from_rgb_into(&rgb, &mut g);
         for (i, &v) in g.data.iter().enumerate() {
             let s = rgb[3 * i] as u32 + rgb[3 * i + 1] as u32 + rgb[3 * i + 2] as u32;
