@@ -445,6 +445,88 @@ fn the_live_loop_allocates_nothing_per_frame_after_warm_up() {
 }
 
 #[test]
+fn trials_run_every_pair_summarise_them_and_resume() {
+    // The course with its two POIs by the exit door only: two short trips.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut course: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../api/buildings/mobility-course.json"
+        ))
+        .expect("sample"),
+    )
+    .expect("json");
+    let pois = course["pois"].as_array_mut().expect("pois");
+    pois.retain(|p| p["name"] == "Door 2" || p["name"] == "Exit door");
+    assert_eq!(pois.len(), 2);
+    let file = dir.path().join("two-doors.json");
+    std::fs::write(&file, course.to_string()).expect("write");
+    let out = dir.path().join("trials");
+    let args = [
+        "trials",
+        "--building",
+        file.to_str().expect("utf-8"),
+        "--pairs",
+        "5",
+        "--seeds",
+        "1",
+        "--guide",
+        "system",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ];
+    let (ok, stdout, stderr) = run(&args);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(stdout.contains("2 pairs, 2 runs to do"), "{stdout}");
+    let rows: Vec<serde_json::Value> = std::fs::read_to_string(out.join("trials.jsonl"))
+        .expect("rows")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a row"))
+        .collect();
+    assert_eq!(rows.len(), 2);
+    let mut trips: Vec<(String, String)> = rows
+        .iter()
+        .map(|r| (r["from"].to_string(), r["to"].to_string()))
+        .collect();
+    trips.sort();
+    assert_eq!(
+        trips,
+        [
+            ("\"Door 2\"".into(), "\"Exit door\"".into()),
+            ("\"Exit door\"".into(), "\"Door 2\"".into())
+        ]
+    );
+    for r in &rows {
+        assert!(r["shortest_m"].as_f64().expect("shortest") > 1.0, "{r}");
+        assert!(r["frames"].is_null(), "rows are scalars only");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary"))
+            .expect("json");
+    assert_eq!(summary[0]["trials"], 2);
+    assert_eq!(summary[0]["pairs"], 2);
+    let arrived = rows.iter().filter(|r| r["arrived"] == true).count() as f64;
+    assert!((summary[0]["arrival"].as_f64().expect("arrival") - arrived / 2.0).abs() < 1e-12);
+    let table = std::fs::read_to_string(out.join("summary.md")).expect("table");
+    assert!(table.contains("| system | estimated | 2 (2) |"), "{table}");
+    // Again: nothing left to run, the same summary.
+    let (ok, stdout, _) = run(&args);
+    assert!(ok);
+    assert!(stdout.contains("0 runs to do (2 already in"), "{stdout}");
+    assert_eq!(
+        std::fs::read_to_string(out.join("trials.jsonl"))
+            .expect("rows")
+            .lines()
+            .count(),
+        2
+    );
+    assert_one_line_error(
+        &["trials", "--pairs", "0"],
+        "--pairs and --seeds must be at least 1",
+    );
+}
+
+#[test]
 fn plan_prints_the_d_star_lite_path_of_an_ascii_grid() {
     let dir = tempfile::tempdir().expect("tempdir");
     let grid = dir.path().join("grid.txt");

@@ -33,6 +33,7 @@ use crate::tum;
 pub mod fetch;
 pub mod live;
 pub mod navigation;
+pub mod trials;
 pub mod vest;
 
 /// The Wayfinder wearable: navigation pipeline, simulator and tools.
@@ -61,6 +62,8 @@ pub enum Command {
     Plan(navigation::PlanArgs),
     /// The closed loop: rendered frames through the pipeline, cues to a simulated walker.
     Simulate(navigation::SimulateArgs),
+    /// Many closed-loop runs (start/goal pairs x seeds x guides) on every core, with the Section 4 summary tables.
+    Trials(trials::TrialsArgs),
     /// The navigation pipeline over a recorded sequence (no walker): map picture and report.
     Replay(navigation::ReplayArgs),
     /// Show the whole system on this machine, no setup: server, wearable, a walk from Room 101C to the printer room.
@@ -286,6 +289,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Odometry(a) => odometry(a),
         Command::Plan(a) => navigation::plan(a),
         Command::Simulate(a) => navigation::simulate(a),
+        Command::Trials(a) => trials::trials(a),
         Command::Replay(a) => navigation::replay(a),
         Command::Demo(a) => live::demo(a),
         Command::Run(a) => live::run(a),

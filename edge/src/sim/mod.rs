@@ -12,6 +12,7 @@
 //! - [`rolling_shutter`]: the row-by-row exposure of Kinect-class cameras.
 //! - [`recording`]: writes a walk as a TUM RGB-D folder.
 //! - [`closed_loop`]: the pipeline guiding the walker (`simulate`).
+//! - [`trials`]: batches of closed-loop runs and their summary (`trials`).
 
 pub mod closed_loop;
 pub mod depth_noise;
@@ -23,4 +24,5 @@ pub mod render;
 pub mod rolling_shutter;
 pub mod scene;
 pub mod texture;
+pub mod trials;
 pub mod walker;

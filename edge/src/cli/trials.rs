@@ -1,0 +1,224 @@
+//! `trials`: many closed-loop runs (start/goal pairs x seeds x guides, per
+//! building) on every core, with the summary tables of the paper's Section 4
+//! against issue 4's targets.
+//!
+//! Results go to `--out`: `trials.jsonl` (one row per run, appended as runs
+//! finish, so an interrupted batch resumes where it stopped), `summary.md`
+//! and `summary.json`; with `--maps`, a map picture per run.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use nalgebra::Vector2;
+
+use super::navigation::{GuideArg, PoseArg};
+use super::{level_scene, load_building};
+use crate::sim::closed_loop::{self, SimulateOptions};
+use crate::sim::trials::{self, TrialRow, TrialSpec};
+
+/// `trials` arguments.
+#[derive(Debug, Args)]
+pub struct TrialsArgs {
+    /// Building files or built-in samples (repeatable).
+    #[arg(long = "building", default_values = ["office", "mobility-course"])]
+    buildings: Vec<String>,
+    /// Start/goal pairs per building (fewer if the building has fewer).
+    #[arg(long, default_value_t = 20)]
+    pairs: usize,
+    /// Seeds per pair: 1 to N.
+    #[arg(long, default_value_t = 3)]
+    seeds: u64,
+    /// Guides to run (comma-separated).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "system,cane")]
+    guide: Vec<GuideArg>,
+    /// Pose source.
+    #[arg(long, value_enum, default_value = "estimated")]
+    pose: PoseArg,
+    /// Runs at a time (default: one per core).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Folder of the results.
+    #[arg(long, default_value = "trials")]
+    out: PathBuf,
+    /// Also write a map picture per run (map-BUILDING-FROM-TO-GUIDE-SEED.png).
+    #[arg(long)]
+    maps: bool,
+}
+
+/// Runs the batch.
+pub fn trials(a: TrialsArgs) -> Result<()> {
+    if a.pairs == 0 || a.seeds == 0 {
+        bail!("--pairs and --seeds must be at least 1");
+    }
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    let jsonl = a.out.join("trials.jsonl");
+    let mut rows = read_rows(&jsonl)?;
+    let jobs = a.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    let pose = match a.pose {
+        PoseArg::Estimated => "estimated",
+        PoseArg::Truth => "truth",
+    };
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&jsonl)
+        .with_context(|| format!("cannot write {}", jsonl.display()))?;
+    let file = std::sync::Mutex::new(file);
+    for name in &a.buildings {
+        let building = load_building(name)?;
+        let level = level_scene(&building, None)?;
+        let level_no = building.levels[0].level;
+        let pairs = trials::choose_pairs(&building, level_no, &level, a.pairs);
+        let mut specs = Vec::new();
+        for guide in &a.guide {
+            for (from, to) in &pairs {
+                for seed in 1..=a.seeds {
+                    let spec = TrialSpec {
+                        from: from.clone(),
+                        to: to.clone(),
+                        seed,
+                        guide: match guide {
+                            GuideArg::System => "system",
+                            GuideArg::Cane => "cane",
+                        }
+                        .into(),
+                        pose: pose.into(),
+                    };
+                    let done = rows
+                        .iter()
+                        .any(|r| r.building == building.name && r.spec == spec);
+                    if !done {
+                        specs.push(spec);
+                    }
+                }
+            }
+        }
+        println!(
+            "{}: {} pairs, {} runs to do ({} already in {}), {jobs} at a time",
+            building.name,
+            pairs.len(),
+            specs.len(),
+            pairs.len() * a.guide.len() * a.seeds as usize - specs.len(),
+            jsonl.display()
+        );
+        let total = specs.len();
+        let finished = std::sync::Mutex::new((0usize, Vec::<TrialRow>::new()));
+        let base = SimulateOptions {
+            keep_trace: a.maps,
+            ..SimulateOptions::default()
+        };
+        let slug = |s: &str| -> String {
+            s.chars()
+                .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+                .collect()
+        };
+        trials::run_trials(&building, &level, &specs, &base, jobs, &|spec, result| {
+            let mut f = finished.lock().unwrap_or_else(|e| e.into_inner());
+            f.0 += 1;
+            match result {
+                Ok((row, sim)) => {
+                    println!(
+                        "[{}/{total}] {} -> {} ({}, seed {}): {}, {} collisions, {:.1} s, x{:.2}, {:.2} m/s, {:.1} cue changes/min",
+                        f.0,
+                        spec.from,
+                        spec.to,
+                        spec.guide,
+                        spec.seed,
+                        if row.arrived {
+                            "arrived"
+                        } else {
+                            row.ended.as_str()
+                        },
+                        row.collisions,
+                        row.time_s,
+                        row.path_ratio,
+                        row.mean_speed_mps,
+                        row.cue_changes_per_min,
+                    );
+                    if a.maps
+                        && let (Some(nav), Some(from), Some(to)) = (
+                            &sim.navigator,
+                            building.find_poi(&spec.from),
+                            building.find_poi(&spec.to),
+                        )
+                    {
+                        let png = a.out.join(format!(
+                            "map-{}-{}-{}-{}-{}.png",
+                            slug(&building.name),
+                            slug(&spec.from),
+                            slug(&spec.to),
+                            spec.guide,
+                            spec.seed
+                        ));
+                        if let Err(e) = closed_loop::map_picture(
+                            nav,
+                            &sim.report.trace,
+                            Vector2::from(from.at),
+                            Vector2::from(to.at),
+                        )
+                        .save(&png)
+                        {
+                            eprintln!("cannot write {}: {e}", png.display());
+                        }
+                    }
+                    let line = serde_json::to_string(&row).expect("a row serialises");
+                    let mut out = file.lock().unwrap_or_else(|e| e.into_inner());
+                    if let Err(e) = writeln!(out, "{line}").and_then(|_| out.flush()) {
+                        eprintln!("cannot append to {}: {e}", jsonl.display());
+                    }
+                    f.1.push(row);
+                }
+                Err(e) => eprintln!(
+                    "[{}/{total}] {} -> {} ({}, seed {}) failed: {e:#}",
+                    f.0, spec.from, spec.to, spec.guide, spec.seed
+                ),
+            }
+        });
+        let (_, new_rows) = finished.into_inner().unwrap_or_else(|e| e.into_inner());
+        rows.extend(new_rows);
+    }
+    let summaries = trials::summarise(&rows);
+    let table = trials::markdown(&summaries);
+    println!("\n{table}");
+    let md = a.out.join("summary.md");
+    std::fs::write(&md, &table).with_context(|| format!("cannot write {}", md.display()))?;
+    let json = a.out.join("summary.json");
+    std::fs::write(&json, serde_json::to_string_pretty(&summaries)?)
+        .with_context(|| format!("cannot write {}", json.display()))?;
+    println!(
+        "rows in {}, summary in {} and {}",
+        jsonl.display(),
+        md.display(),
+        json.display()
+    );
+    Ok(())
+}
+
+/// The rows already in `path` (none if it does not exist).
+fn read_rows(path: &std::path::Path) -> Result<Vec<TrialRow>> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
+    };
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            serde_json::from_str(l).with_context(|| {
+                format!(
+                    "{} line {}: not a trial row (delete the file to start over)",
+                    path.display(),
+                    i + 1
+                )
+            })
+        })
+        .collect()
+}
