@@ -116,6 +116,9 @@ pub struct CueGenerator {
     ///
     /// [`steer_predicted`]: CueGenerator::steer_predicted
     last_pending_rad: f64,
+    /// When [`steer_predicted`](CueGenerator::steer_predicted) was last
+    /// called, s.
+    last_t_s: f64,
 }
 
 /// Cue changes remembered for the turn prediction (more than a reaction
@@ -125,6 +128,10 @@ const HISTORY: usize = 16;
 /// How far back the user model starts (it assumes the user was not turning
 /// then), s.
 pub const PREDICTION_HISTORY_S: f64 = 2.0;
+
+/// The longest gap between frames a turn's end is timed by, s (two frames
+/// at 30 Hz: a dropped frame).
+const MAX_FRAME_GAP_S: f64 = 1.0 / 15.0;
 
 /// Step rate of the user model, Hz.
 const PREDICTION_HZ: f64 = 300.0;
@@ -138,6 +145,7 @@ impl CueGenerator {
             history: [(f64::NEG_INFINITY, Cue::StopScan); HISTORY],
             history_len: 0,
             last_pending_rad: 0.0,
+            last_t_s: f64::NEG_INFINITY,
         }
     }
 
@@ -194,7 +202,26 @@ impl CueGenerator {
         } else {
             predicted
         };
-        let cue = self.steer(theta);
+        let before = self.current;
+        let mut cue = self.steer(theta);
+        // A turn that has reached the Straight band ends on the frame that
+        // leaves the user facing the waypoint most nearly, not on the
+        // first frame inside the band: at 60 deg/s and 30 Hz the first
+        // frame inside is 3-5 degrees short, always on the same side, and
+        // 4 degrees is 0.2 m sideways after 3 m (a 0.9 m corridor leaves
+        // the body 0.2 m each way).
+        let frame_turn =
+            self.config.user_turn_rate_rps * (t_s - self.last_t_s).clamp(0.0, MAX_FRAME_GAP_S);
+        let short = match before {
+            Cue::TurnRight => theta > 0.5 * frame_turn,
+            Cue::TurnLeft => theta < -0.5 * frame_turn,
+            _ => false,
+        };
+        if cue == Cue::Straight && short {
+            cue = before;
+            self.current = before;
+        }
+        self.last_t_s = t_s;
         self.record(t_s, cue);
         cue
     }
@@ -248,6 +275,17 @@ impl CueGenerator {
             tau += dt;
         }
         rotation
+    }
+
+    /// The cue the user is acting on at `t_s` by the model of the user (the
+    /// last cue given at least `reaction_s` before), with the time they
+    /// started acting on it; `None` before the first cue takes effect.
+    pub fn acting_on(&self, t_s: f64) -> Option<(Cue, f64)> {
+        let acted = t_s - self.config.reaction_s;
+        let history = &self.history[..self.history_len];
+        let k = history.partition_point(|&(t, _)| t <= acted);
+        let (t, cue) = history.get(k.checked_sub(1)?)?;
+        Some((*cue, t + self.config.reaction_s))
     }
 
     /// Notes a cue given at `t_s` (only changes are kept).
@@ -330,8 +368,18 @@ mod tests {
         assert_eq!(g.steer_predicted(deg(-40.0), 0.0), Cue::TurnLeft);
         // 0.5 s later the user has turned for 0.2 s (12 degrees) and will
         // turn 18 more before acting on a Straight given now, then 5 while
-        // slowing: from -27 that is -4, so Straight now.
-        assert_eq!(g.steer_predicted(deg(-27.0), 0.5), Cue::Straight);
+        // slowing: from -27 that is -4, inside the band, but a frame more
+        // of turning (2 degrees at 30 Hz) ends nearer the waypoint.
+        assert_eq!(g.steer_predicted(deg(-27.0), 0.5), Cue::TurnLeft);
+        assert_eq!(
+            g.steer_predicted(deg(-25.0), 0.5 + 1.0 / 30.0),
+            Cue::TurnLeft
+        );
+        // Predicted 0 now: Straight.
+        assert_eq!(
+            g.steer_predicted(deg(-23.0), 0.5 + 2.0 / 30.0),
+            Cue::Straight
+        );
         // The turn runs out: still Straight at -16 degrees, since 0.2 s of
         // turning (12 degrees) is still to come.
         assert_eq!(g.steer_predicted(deg(-16.0), 0.6), Cue::Straight);
@@ -347,6 +395,58 @@ mod tests {
             "{}",
             g.pending_rotation(2.4).to_degrees()
         );
+    }
+
+    /// Runs a user who acts on each cue `reaction_s` later, turning at the
+    /// configured rate with the configured ramps, from `start_deg` to the
+    /// right of the waypoint, at 30 Hz for `secs`; the final angle, degrees.
+    fn turn_in_place(start_deg: f64, secs: f64) -> f64 {
+        let c = CueConfig::default();
+        let mut g = CueGenerator::new(c);
+        let dt = 1.0 / 300.0;
+        let (mut theta, mut w) = (deg(start_deg), 0.0);
+        let mut given: Vec<(f64, Cue)> = Vec::new();
+        let steps = (secs / dt) as usize;
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            if k % 10 == 0 {
+                given.push((t, g.steer_predicted(theta, t)));
+            }
+            let acting = given
+                .iter()
+                .rev()
+                .find(|(tc, _)| *tc <= t - c.reaction_s)
+                .map(|g| g.1);
+            let target = match acting {
+                Some(Cue::TurnRight) => c.user_turn_rate_rps,
+                Some(Cue::TurnLeft) => -c.user_turn_rate_rps,
+                _ => 0.0,
+            };
+            let max_dw = c.user_turn_accel_rps2 * dt;
+            w += (target - w).clamp(-max_dw, max_dw);
+            theta -= w * dt;
+        }
+        theta.to_degrees()
+    }
+
+    #[test]
+    fn a_turn_ends_facing_the_waypoint_not_at_the_edge_of_the_band() {
+        for start in [20.0, 33.0, 47.0, 90.0, 151.0, -25.0, -64.0, -118.0] {
+            let end = turn_in_place(start, 5.0);
+            assert!(end.abs() < 1.5, "from {start} degrees: {end:.2} left");
+        }
+    }
+
+    #[test]
+    fn the_cue_acted_on_lags_by_the_reaction_time() {
+        let mut g = CueGenerator::new(CueConfig::default());
+        assert_eq!(g.acting_on(5.0), None);
+        g.stop(1.0);
+        g.steer_predicted(deg(-40.0), 2.0);
+        assert_eq!(g.acting_on(1.2), None);
+        assert_eq!(g.acting_on(1.3), Some((Cue::StopScan, 1.3)));
+        assert_eq!(g.acting_on(2.2), Some((Cue::StopScan, 1.3)));
+        assert_eq!(g.acting_on(2.31), Some((Cue::TurnLeft, 2.3)));
     }
 
     #[test]

@@ -3,7 +3,8 @@
 //! - [`absolute_orientation`]: Horn's closed-form rigid alignment.
 //! - [`angle`], [`stats`]: angle wrapping; timing quantiles.
 //! - [`mapping`], [`planning`], [`guidance`], [`navigator`]: the paper's
-//!   Sections 3.3-3.5 and the per-frame pipeline.
+//!   Sections 3.3-3.5 and the per-frame pipeline; [`body_heading`]: where
+//!   the body faces, from the glasses' pose and the cues.
 //! - [`evaluation`]: ATE and RPE as the TUM benchmark tools define them.
 //! - [`camera`]: pinhole intrinsics and the glasses mount (camera frame x
 //!   right, y down, z forward).
@@ -23,6 +24,7 @@
 
 pub mod absolute_orientation;
 pub mod angle;
+pub mod body_heading;
 pub mod camera;
 pub mod cli;
 pub mod evaluation;

@@ -8,8 +8,9 @@
 //! "the way ahead is not yet seen" and "obstacle ahead".
 //!
 //! Frames: poses are `world_from_camera` in the building frame; the user's
-//! position is the camera's floor point, their heading the camera's forward
-//! axis projected on the floor.
+//! position is the camera's floor point; cues steer the body, whose heading
+//! is estimated from the camera's forward axis projected on the floor, the
+//! direction of travel and the cues given ([`crate::body_heading`]).
 
 use std::time::Instant;
 
@@ -18,6 +19,7 @@ use serde::Serialize;
 use wayfinder_api::map_tiles::{MapUpdate, Tile};
 use wayfinder_api::{Cue, FusionRule};
 
+use crate::body_heading::BodyHeading;
 use crate::camera::Intrinsics;
 use crate::guidance::{CueConfig, CueGenerator, StopReason, rotation_to};
 use crate::mapping::chamfer::ChamferMap;
@@ -141,6 +143,9 @@ pub struct NavOutput {
     pub path_m: Option<f64>,
     /// D* Lite expansions this frame.
     pub expanded: usize,
+    /// The body's heading the cue was steered by, rad counter-clockwise
+    /// from +x (see [`crate::body_heading`]).
+    pub body_heading_rad: f64,
     /// Stage times.
     pub times: NavTimes,
 }
@@ -166,11 +171,15 @@ pub struct Navigator {
     path: Vec<(usize, usize)>,
     waypoints: WaypointSelector,
     cues: CueGenerator,
+    body: BodyHeading,
     goal: Option<Vector2<f64>>,
     /// End of the current proximity alert, s.
     alert_until_s: f64,
     /// Since when the cue has been Straight, and where the user was then.
     straight_since: Option<(f64, Vector2<f64>)>,
+    /// A stall to put in the map at the next mapping: where the body stood
+    /// and faced.
+    bump: Option<(Vector2<f64>, f64)>,
 }
 
 impl Navigator {
@@ -203,9 +212,11 @@ impl Navigator {
             path: Vec::with_capacity(1 << 14),
             waypoints: WaypointSelector::new(config.waypoint),
             cues: CueGenerator::new(config.cue),
+            body: BodyHeading::new(),
             goal: None,
             alert_until_s: f64::NEG_INFINITY,
             straight_since: None,
+            bump: None,
         }
     }
 
@@ -282,7 +293,13 @@ impl Navigator {
         let t1 = Instant::now();
         times.odometry_ms = ms(t0, t1);
         let position = Vector2::new(pose.translation.x, pose.translation.y);
-        let heading = camera_heading(&pose);
+        // Steering is by the body's heading, not the swaying, scanning
+        // head's. A lost frame's rotation is the gyroscope's, so it still
+        // tells how the head turned.
+        let acting = self.cues.acting_on(frame.t_s);
+        let heading = self
+            .body
+            .update(frame.t_s, position, camera_heading(&pose), acting);
         let mut out = NavOutput {
             cue: Cue::StopScan,
             stop: None,
@@ -294,6 +311,7 @@ impl Navigator {
             path_cost_m: None,
             path_m: None,
             expanded: 0,
+            body_heading_rad: heading,
             times,
         };
 
@@ -313,6 +331,9 @@ impl Navigator {
                 .footprint
                 .then_some((position, self.config.body_radius_m));
             self.gtm.update(&self.ltm, footprint);
+            if let Some((at, facing)) = self.bump.take() {
+                self.gtm.bump(at, facing, self.config.body_radius_m);
+            }
         }
         let t4 = Instant::now();
         if mapping {
@@ -334,7 +355,7 @@ impl Navigator {
         let t6 = Instant::now();
         out.times.planning_ms = ms(t5, t6);
         let stop = stop.or_else(|| self.guide(frame.t_s, tracking, position, heading, &mut out));
-        let stop = stop.or_else(|| self.stalled(frame.t_s, position, out.cue));
+        let stop = stop.or_else(|| self.stalled(frame.t_s, position, heading, out.cue));
         if let Some(reason) = stop {
             out.stop = Some(reason);
             out.cue = self.cues.stop(frame.t_s);
@@ -387,14 +408,13 @@ impl Navigator {
     }
 
     /// The planning start: the user's cell, or, when the user stands inside
-    /// an obstacle's inflation (close to a wall), the nearest unblocked cell
-    /// within the body radius.
+    /// an obstacle's inflation (close to a wall, or in a pocket between a
+    /// wall, a chair and what the body touched), the nearest unblocked cell
+    /// within [`START_SNAP_M`]: the user stands there, so the way out is
+    /// walkable, and a plan from a blocked cell would find no path.
     fn start_cell(&self, position: Vector2<f64>) -> Option<(usize, usize)> {
         let here = self.gtm.cell_of(position)?;
-        Some(
-            self.nearest_unblocked(here, self.config.body_radius_m)
-                .unwrap_or(here),
-        )
+        Some(self.nearest_unblocked(here, START_SNAP_M).unwrap_or(here))
     }
 
     /// The cell the plan leads to: the goal's own cell, or, when that is
@@ -525,8 +545,16 @@ impl Navigator {
     /// [`STALL_MOVE_M`] means something blocks the way that the map does
     /// not show in front (the user stands against it): the cue is Stop &
     /// Scan, held like a proximity alert, never a Straight that goes
-    /// nowhere.
-    fn stalled(&mut self, t_s: f64, position: Vector2<f64>, cue: Cue) -> Option<StopReason> {
+    /// nowhere; and, unless the map already blocks where the user stands,
+    /// the touch goes into the map ([`GlobalMap::bump`]), so that the plan
+    /// leads away from what the body stands against.
+    fn stalled(
+        &mut self,
+        t_s: f64,
+        position: Vector2<f64>,
+        heading: f64,
+        cue: Cue,
+    ) -> Option<StopReason> {
         if cue != Cue::Straight {
             self.straight_since = None;
             return None;
@@ -541,6 +569,16 @@ impl Navigator {
         }
         self.straight_since = None;
         self.alert_until_s = t_s + self.config.alert_hold_s;
+        // Standing where the map already blocks, the stall is explained by
+        // what is mapped (the body touches a mapped wall or chair); a bump
+        // then would only wall the user in.
+        let explained = self
+            .gtm
+            .cell_of(position)
+            .is_none_or(|(i, j)| self.weights.is_blocked(i, j));
+        if !explained {
+            self.bump = Some((position, heading));
+        }
         Some(StopReason::ObstacleAhead)
     }
 
@@ -586,6 +624,10 @@ impl Navigator {
 /// when the user stands in front of it).
 pub const GOAL_SNAP_M: f64 = 0.75;
 
+/// How far from the user the plan may start when the user's own cell is
+/// blocked, m (twice the body radius).
+pub const START_SNAP_M: f64 = 0.5;
+
 /// Straight for this long without moving means blocked, s (a walking
 /// person covers a metre in that time).
 const STALL_S: f64 = 1.5;
@@ -613,6 +655,19 @@ mod tests {
 
     fn blank(k: &Intrinsics) -> (Vec<u8>, Vec<u16>) {
         (vec![0; 3 * k.pixel_count()], vec![0; k.pixel_count()])
+    }
+
+    /// A frame at `t_s` with its pose given (the odometry's output
+    /// replaced).
+    fn posed<'a>(t_s: f64, rgb: &'a [u8], depth: &'a [u16], pose: Isometry3<f64>) -> NavFrame<'a> {
+        NavFrame {
+            t_s,
+            rgb,
+            depth,
+            depth_scale: 5000.0,
+            gyro_cur_from_prev: None,
+            pose_override: Some(pose),
+        }
     }
 
     fn navigator() -> (Navigator, Intrinsics, Isometry3<f64>) {
@@ -712,14 +767,7 @@ mod tests {
         let (rgb, depth) = blank(&k);
         nav.set_goal(Vector2::new(15.0, 5.0));
         for i in 0..30 {
-            let out = nav.step(&NavFrame {
-                t_s: i as f64 / 30.0,
-                rgb: &rgb,
-                depth: &depth,
-                depth_scale: 5000.0,
-                gyro_cur_from_prev: None,
-                pose_override: Some(pose),
-            });
+            let out = nav.step(&posed(i as f64 / 30.0, &rgb, &depth, pose));
             assert!(out.path_cost_m.is_some(), "unknown cells are passable");
             // The plan's length: no shorter than the straight line, and
             // less than its cost through unknown cells.
@@ -735,6 +783,54 @@ mod tests {
                 "frame {i}"
             );
         }
+    }
+
+    #[test]
+    fn straight_that_goes_nowhere_stops_maps_the_touch_and_turns_away() {
+        // Known floor all around, the goal straight ahead, and a user who
+        // does not move on Straight (standing against something unmapped).
+        let (mut nav, k, pose) = navigator();
+        let (rgb, depth) = blank(&k);
+        nav.gtm.begin_update();
+        let miss = nav.gtm.rule().miss;
+        for j in 40..160 {
+            for i in 0..400 {
+                for _ in 0..10 {
+                    nav.gtm.observe(i, j, miss);
+                }
+            }
+        }
+        nav.chamfer.update(&nav.gtm);
+        nav.weights.update(&nav.gtm, &nav.chamfer);
+        nav.set_goal(Vector2::new(15.0, 5.0));
+        let ahead = nav.gtm.cell_of(Vector2::new(5.3, 5.0)).expect("inside");
+        let mut cues = Vec::new();
+        for f in 0..150 {
+            let out = nav.step(&posed(f as f64 / 30.0, &rgb, &depth, pose));
+            cues.push((f, out.cue, out.stop));
+        }
+        let stall = cues
+            .iter()
+            .position(|c| c.2 == Some(StopReason::ObstacleAhead))
+            .expect("the stall is noticed");
+        // Straight first, for the stall time.
+        assert!(
+            cues[..stall].iter().all(|c| c.1 == Cue::Straight),
+            "{cues:?}"
+        );
+        assert!((stall as f64 / 30.0 - STALL_S).abs() < 0.1, "{stall}");
+        assert!(nav.gtm.is_obstacle(ahead.0, ahead.1), "the touch is mapped");
+        // Afterwards: never Straight into it again; a turn away instead.
+        assert!(
+            cues[stall..].iter().all(|c| c.1 != Cue::Straight),
+            "{cues:?}"
+        );
+        assert!(
+            cues[stall..]
+                .iter()
+                .any(|c| matches!(c.1, Cue::TurnLeft | Cue::TurnRight)),
+            "{cues:?}"
+        );
     }
 
     #[test]

@@ -217,6 +217,7 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
             stop: out.stop,
             waypoint: out.waypoint.map(|w| [w.at.x, w.at.y]),
             heading_error_deg: None,
+            body_heading_error_deg: None,
             tracking: out.tracking,
         });
     }

@@ -249,6 +249,7 @@ impl Source for TumSource {
                 stop: out.stop,
                 waypoint: out.waypoint.map(|w| [w.at.x, w.at.y]),
                 heading_error_deg: None,
+                body_heading_error_deg: None,
                 tracking: out.tracking,
             });
             if let Some(o) = observer.as_deref_mut() {

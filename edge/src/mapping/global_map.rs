@@ -387,11 +387,81 @@ impl GlobalMap {
             }
         }
     }
+
+    /// Evidence of touch: the user, walking on Straight, has not moved (the
+    /// body stands against something the camera did not map: the floor
+    /// beside the body is never in view). The cells just beyond the body's
+    /// front edge (`centre`, `heading_rad`, `radius_m`), over
+    /// [`BUMP_HALF_ANGLE`] each side, get [`BUMP_HITS`] hits: a planning
+    /// obstacle whatever the cell held, until views of free floor there
+    /// outweigh the touch.
+    /// Part of the current update (after [`update`](GlobalMap::update)).
+    pub fn bump(&mut self, centre: Vector2<f64>, heading_rad: f64, radius_m: f64) {
+        let reach = radius_m + self.cell_m;
+        let steps = (2.0 * BUMP_HALF_ANGLE * reach / (0.5 * self.cell_m)).ceil() as i64;
+        let mut last = None;
+        for k in 0..=steps {
+            let a = heading_rad - BUMP_HALF_ANGLE + 2.0 * BUMP_HALF_ANGLE * k as f64 / steps as f64;
+            let p = centre + Vector2::new(a.cos(), a.sin()) * reach;
+            let Some(cell) = self.cell_of(p) else {
+                continue;
+            };
+            if last == Some(cell) {
+                continue;
+            }
+            last = Some(cell);
+            for _ in 0..BUMP_HITS {
+                let hit = self.rule.hit;
+                self.observe(cell.0, cell.1, hit);
+            }
+        }
+    }
 }
+
+/// Half the arc of cells a bump marks, rad (30 degrees: the front of the
+/// body, not its sides).
+pub const BUMP_HALF_ANGLE: f64 = std::f64::consts::FRAC_PI_6;
+
+/// Hits a bump adds to each cell it marks (from the lower clamp to past
+/// the planning threshold).
+pub const BUMP_HITS: usize = 5;
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_bump_marks_the_cells_in_front_of_the_body_only() {
+        let mut m = GlobalMap::new(10.0, 10.0, 0.05, FusionRule::default());
+        let centre = Vector2::new(5.0, 5.0);
+        let ahead = m.cell_of(centre + Vector2::new(0.0, 0.3)).expect("inside");
+        // Facing +y. A cell seen as free floor before is marked too.
+        for _ in 0..10 {
+            let miss = m.rule().miss;
+            m.observe(ahead.0, ahead.1, miss);
+        }
+        m.begin_update();
+        m.bump(centre, std::f64::consts::FRAC_PI_2, 0.25);
+        let marked: Vec<(usize, usize)> = m.changed().to_vec();
+        assert!(marked.len() >= 5, "{marked:?}");
+        for &c in &marked {
+            assert!(m.is_obstacle(c.0, c.1));
+            let d = m.centre(c) - centre;
+            assert!(d.y > 0.2 && d.x.abs() < 0.2, "{d:?}");
+            assert!((d.norm() - 0.30).abs() < 0.05, "{}", d.norm());
+        }
+        // Straight ahead is marked; behind and beside are not.
+        assert!(m.is_obstacle(ahead.0, ahead.1));
+        assert!(!m.is_obstacle(100, 94));
+        assert!(!m.is_obstacle(106, 100));
+        // Free floor seen there afterwards clears it again.
+        for _ in 0..5 {
+            m.begin_update();
+            let miss = m.rule().miss;
+            m.observe(ahead.0, ahead.1, miss);
+        }
+        assert!(!m.is_obstacle(ahead.0, ahead.1));
+    }
 
     #[test]
     fn repeated_hits_make_an_obstacle_and_state_changes_are_reported_once() {

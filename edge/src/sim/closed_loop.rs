@@ -165,6 +165,9 @@ pub struct TraceFrame {
     /// Estimated minus true heading, degrees in (-180, 180] (None without
     /// ground truth, as in `replay`).
     pub heading_error_deg: Option<f64>,
+    /// Estimated body heading minus the walker's true body heading, degrees
+    /// in (-180, 180] (None without ground truth).
+    pub body_heading_error_deg: Option<f64>,
     /// The odometry's verdict.
     pub tracking: TrackingState,
 }
@@ -394,6 +397,9 @@ pub fn simulate(
     let mut times: Vec<NavTimes> = Vec::new();
     let mut expansions = Vec::new();
     let mut trace = Vec::new();
+    // Where the walker was at each processed frame (map quality is judged
+    // along it, with or without the trace).
+    let mut walked: Vec<Vector2<f64>> = Vec::new();
     let mut last_cue: Option<Cue> = None;
     let mut cue_changes = 0usize;
     let mut stop_s = 0.0;
@@ -580,6 +586,7 @@ pub fn simulate(
                             break;
                         }
                     }
+                    walked.push(walker.position);
                     if opts.keep_trace {
                         let est = out.pose.translation.vector;
                         trace.push(TraceFrame {
@@ -592,6 +599,9 @@ pub fn simulate(
                             heading_error_deg: Some(
                                 wrap_angle(camera_heading(&out.pose) - camera_heading(&pose))
                                     .to_degrees(),
+                            ),
+                            body_heading_error_deg: Some(
+                                wrap_angle(out.body_heading_rad - walker.heading_rad).to_degrees(),
                             ),
                             tracking: out.tracking,
                         });
@@ -697,7 +707,6 @@ pub fn simulate(
     let final_pose_error_m = last_out.map_or(0.0, |o| {
         (o.pose.translation.vector - walker.camera_pose().translation.vector).norm()
     });
-    let walked: Vec<Vector2<f64>> = trace.iter().map(|f| Vector2::from(f.truth)).collect();
     let map_quality = nav
         .as_ref()
         .map_or(MapQuality::default(), |n| map_quality(level, n, &walked));

@@ -11,9 +11,11 @@
 //! every cue takes effect 0.3 s after it is given.
 //!
 //! Collisions: a step that would bring the body disc into contact with a
-//! solid whose vertical extent meets [0, 1.8 m] is not taken; the walker halts
-//! (speed 0) and one collision is counted per contact (a contact ends when a
-//! the body is 2 cm clear again).
+//! solid whose vertical extent meets [0, 1.8 m] is not taken, and one
+//! collision is counted per contact (a contact ends when the body is 2 cm
+//! clear again). At a glancing angle the body slides along the surface,
+//! slowed (the step turned by up to 30 degrees, scaled by the cosine);
+//! more head-on it halts (speed 0).
 
 use std::collections::VecDeque;
 
@@ -26,6 +28,12 @@ use crate::camera::{Mount, world_from_camera};
 
 /// Clearance beyond the body radius that ends a contact, m.
 const CONTACT_RELEASE_M: f64 = 0.02;
+
+/// Turns of a blocked step tried, smallest first, for sliding along a
+/// touched surface, degrees: a body meeting a wall or a chair's corner at a
+/// glancing angle (within 30 degrees of its surface) slides along it; more
+/// head-on it stops.
+const SLIDE_ANGLES_DEG: [f64; 2] = [15.0, 30.0];
 
 /// How the walker moves and reacts (defaults from issue 2).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,6 +66,10 @@ pub struct WalkerParams {
     pub bob_hz: f64,
     /// Stop & Scan head sweep amplitude, rad (45 degrees).
     pub scan_rad: f64,
+    /// How far the head tilts down while scanning, rad (20 degrees): Stop &
+    /// Scan means "look around you, and at the floor in front of you"
+    /// (the glasses see no floor nearer than about 2 m with the head up).
+    pub scan_tilt_rad: f64,
     /// Period of one left-right sweep, s.
     pub scan_period_s: f64,
     /// Fastest head rotation relative to the body, rad/s.
@@ -131,6 +143,7 @@ impl Default for WalkerParams {
             bob_m: 0.01,
             bob_hz: 1.8,
             scan_rad: 45f64.to_radians(),
+            scan_tilt_rad: 20f64.to_radians(),
             scan_period_s: 2.0,
             head_rate_rps: 250f64.to_radians(),
             mount: Mount::default(),
@@ -167,6 +180,8 @@ pub struct Walker {
     pub collisions: u32,
     /// Head yaw relative to the body (scan), rad.
     head_yaw_rad: f64,
+    /// Head tilt down relative to the mount's pitch (scan), rad.
+    head_tilt_rad: f64,
     sway_phase: f64,
     bob_phase: f64,
     scan_phase: f64,
@@ -190,6 +205,7 @@ impl Walker {
             distance_m: 0.0,
             collisions: 0,
             head_yaw_rad: 0.0,
+            head_tilt_rad: 0.0,
             sway_phase: 0.0,
             bob_phase: 0.0,
             scan_phase: 0.0,
@@ -290,19 +306,41 @@ impl Walker {
         let step =
             Vector2::new(self.heading_rad.cos(), self.heading_rad.sin()) * (self.speed_mps * dt_s);
         if self.speed_mps > 0.0 {
-            let next = self.position + step;
-            if level
-                .body_contact(next, p.body_radius_m, p.body_band_m)
-                .is_some()
-            {
+            let mut next = self.position + step;
+            let blocked = |at: Vector2<f64>| {
+                level
+                    .body_contact(at, p.body_radius_m, p.body_band_m)
+                    .is_some()
+            };
+            if blocked(next) {
                 if !self.in_contact {
                     self.collisions += 1;
                     self.in_contact = true;
                 }
-                self.speed_mps = 0.0;
-            } else {
+                // A glancing contact: the body slides along what it touches
+                // (the part of the step along the surface), slowed; head-on
+                // it stops.
+                let slide = SLIDE_ANGLES_DEG.iter().find_map(|&deg| {
+                    [deg, -deg].into_iter().find_map(|d: f64| {
+                        let a = d.to_radians();
+                        let (c, s) = (a.cos(), a.sin());
+                        let along =
+                            Vector2::new(c * step.x - s * step.y, s * step.x + c * step.y) * c;
+                        (!blocked(self.position + along)).then_some(along)
+                    })
+                });
+                match slide {
+                    Some(along) => next = self.position + along,
+                    None => {
+                        self.speed_mps = 0.0;
+                        next = self.position;
+                    }
+                }
+            }
+            if next != self.position {
+                let moved = (next - self.position).norm();
                 self.position = next;
-                self.distance_m += step.norm();
+                self.distance_m += moved;
                 // A contact ends once the body is clearly away again, so
                 // creeping along an obstacle is one contact, not many.
                 if self.in_contact
@@ -319,7 +357,8 @@ impl Walker {
         let gait = (self.speed_mps / p.walk_speed_mps).clamp(0.0, 1.0);
         self.sway_phase += std::f64::consts::TAU * p.sway_hz * gait * dt_s;
         self.bob_phase += std::f64::consts::TAU * p.bob_hz * gait * dt_s;
-        let target = if intent.scanning && self.speed_mps < 0.05 {
+        let scanning = intent.scanning && self.speed_mps < 0.05;
+        let target = if scanning {
             self.scan_phase += std::f64::consts::TAU / p.scan_period_s * dt_s;
             p.scan_rad * self.scan_phase.sin()
         } else {
@@ -328,6 +367,8 @@ impl Walker {
         };
         let max_turn = p.head_rate_rps * dt_s;
         self.head_yaw_rad += (target - self.head_yaw_rad).clamp(-max_turn, max_turn);
+        let tilt = if scanning { p.scan_tilt_rad } else { 0.0 };
+        self.head_tilt_rad += (tilt - self.head_tilt_rad).clamp(-max_turn, max_turn);
         if self.speed_mps > 0.05 || self.walking_s > 0.0 {
             self.walking_s += dt_s;
         }
@@ -349,7 +390,7 @@ impl Walker {
         world_from_camera(
             Vector3::new(self.position.x, self.position.y, z),
             yaw,
-            p.mount.pitch_down_rad,
+            p.mount.pitch_down_rad + self.head_tilt_rad,
             0.0,
         )
     }
@@ -492,6 +533,26 @@ mod tests {
     }
 
     #[test]
+    fn a_glancing_contact_slides_along_the_wall_as_one_collision() {
+        let level = corridor();
+        // Walking north, 10 degrees toward the wall face at x = 7.9.
+        let mut w = Walker::new(
+            WalkerParams::default(),
+            Vector2::new(7.55, 0.5),
+            80f64.to_radians(),
+            0.0,
+        );
+        w.give_cue(Cue::Straight);
+        for _ in 0..(3.0 / DT) as usize {
+            w.step_cued(&level, DT);
+        }
+        assert_eq!(w.collisions, 1);
+        assert!(w.position.x <= 7.9 - 0.25 + 1e-9, "{}", w.position.x);
+        assert!(w.position.y > 2.0, "slid along: {}", w.position.y);
+        assert!(w.speed_mps > 0.9, "not stopped: {}", w.speed_mps);
+    }
+
+    #[test]
     fn walker_halts_on_contact_and_counts_one_collision() {
         let level = corridor();
         let mut w = Walker::new(WalkerParams::default(), Vector2::new(6.0, 1.0), 0.0, 0.0);
@@ -556,6 +617,11 @@ mod tests {
             max_head = max_head.max(w.head_yaw_rad.abs());
         }
         assert_eq!(w.speed_mps, 0.0);
+        // Scanning, the head also looks down at the floor ahead.
+        assert!((w.head_tilt_rad - 20f64.to_radians()).abs() < 1e-9);
+        let forward = w.camera_pose().rotation * Vector3::z();
+        let down = (-forward.z).asin().to_degrees();
+        assert!((down - 35.0).abs() < 1e-6, "{down}");
         assert!(
             (max_head - 45f64.to_radians()).abs() < 2f64.to_radians(),
             "{}",

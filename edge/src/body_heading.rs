@@ -1,0 +1,248 @@
+//! Where the user's body faces, from the glasses' pose and the cues given.
+//!
+//! The camera is on the head; the vest's "turn left" turns the body. The
+//! head sways with the gait (degrees, at a stride's period), sweeps during a
+//! Stop & Scan (45 degrees each way) and glances aside, while the body,
+//! which is what walks, does not. Steering by the head's heading makes the
+//! angle to the waypoint swing with every sway and sweep: a scanning user
+//! is told to turn, turns, scans again and is told to turn back.
+//!
+//! The estimate, per frame (building frame, radians counter-clockwise from
+//! +x, like the camera heading):
+//! - walking on a Straight cue that has been acted on for
+//!   [`SETTLE_S`] (a turn has run out): the direction of travel over the
+//!   last [`TRAVEL_WINDOW_S`], if the user covered at least
+//!   [`MIN_TRAVEL_M`] in it; the head's offset from it is noted;
+//! - acting on Stop & Scan, or on no cue yet: the body stands still; only
+//!   the head moves;
+//! - otherwise (turning, starting off): the body turns with the head, and
+//!   the head's offset from the body returns to zero at a head's pace
+//!   ([`HEAD_RECENTRE_RPS`]), as after a scan.
+//!
+//! "Acted on" uses the cue generator's model of the user (its reaction
+//! time). Allocation-free: the travel history is a fixed ring.
+
+use nalgebra::Vector2;
+use wayfinder_api::Cue;
+
+use crate::angle::wrap_angle;
+
+/// How long a Straight cue must have been acted on before the direction of
+/// travel is taken as the body's, s (the turn before it slows to a stop in
+/// a sixth of a second, and the window must not reach back into it).
+pub const SETTLE_S: f64 = 0.3 + TRAVEL_WINDOW_S;
+
+/// The span of positions whose end-to-end direction is the direction of
+/// travel, s (a stride: the head's side-to-side motion averages out).
+pub const TRAVEL_WINDOW_S: f64 = 0.5;
+
+/// Least distance covered in the window for a direction of travel, m
+/// (0.4 m/s).
+pub const MIN_TRAVEL_M: f64 = 0.2;
+
+/// How fast the head's offset from the body is assumed to return to zero
+/// when the user is not scanning, rad/s.
+pub const HEAD_RECENTRE_RPS: f64 = 180f64.to_radians();
+
+/// Positions kept (more than the window at 30 Hz, with dropped frames).
+const RING: usize = 32;
+
+/// The body heading estimator.
+#[derive(Debug, Clone)]
+pub struct BodyHeading {
+    /// Body heading, rad.
+    body: f64,
+    /// Head heading minus body heading, rad.
+    offset: f64,
+    last_t: f64,
+    started: bool,
+    ring: [(f64, Vector2<f64>); RING],
+    /// Index of the newest entry.
+    newest: usize,
+    len: usize,
+}
+
+impl Default for BodyHeading {
+    fn default() -> Self {
+        BodyHeading::new()
+    }
+}
+
+impl BodyHeading {
+    /// No estimate yet: the first frame's head heading becomes the body's.
+    pub fn new() -> BodyHeading {
+        BodyHeading {
+            body: 0.0,
+            offset: 0.0,
+            last_t: 0.0,
+            started: false,
+            ring: [(f64::NEG_INFINITY, Vector2::zeros()); RING],
+            newest: 0,
+            len: 0,
+        }
+    }
+
+    /// Forgets everything (a new navigation, or the pose was reset).
+    pub fn reset(&mut self) {
+        *self = BodyHeading::new();
+    }
+
+    /// The current estimate, rad.
+    pub fn heading(&self) -> f64 {
+        self.body
+    }
+
+    /// The head's offset from the body, rad.
+    pub fn head_offset(&self) -> f64 {
+        self.offset
+    }
+
+    /// Updates with the frame at `t_s`: the camera's floor position and
+    /// heading, and the cue the user is acting on (`None`: none yet) with
+    /// the time they started acting on it. Returns the body heading.
+    pub fn update(
+        &mut self,
+        t_s: f64,
+        position: Vector2<f64>,
+        head_rad: f64,
+        acting: Option<(Cue, f64)>,
+    ) -> f64 {
+        self.push(t_s, position);
+        if !self.started {
+            self.started = true;
+            self.body = head_rad;
+            self.offset = 0.0;
+            self.last_t = t_s;
+            return self.body;
+        }
+        let dt = (t_s - self.last_t).max(0.0);
+        self.last_t = t_s;
+        match acting {
+            Some((Cue::Straight, since)) if t_s - since >= SETTLE_S => {
+                if let Some(travel) = self.travel_direction(t_s) {
+                    self.body = travel;
+                    self.offset = wrap_angle(head_rad - travel);
+                } else {
+                    self.follow_head(head_rad, dt);
+                }
+            }
+            None | Some((Cue::StopScan | Cue::Arrived, _)) => {
+                self.offset = wrap_angle(head_rad - self.body);
+            }
+            Some(_) => self.follow_head(head_rad, dt),
+        }
+        self.body
+    }
+
+    /// The body turns with the head while the head's offset recentres.
+    fn follow_head(&mut self, head_rad: f64, dt: f64) {
+        let step = HEAD_RECENTRE_RPS * dt;
+        self.offset -= self.offset.clamp(-step, step);
+        self.body = wrap_angle(head_rad - self.offset);
+    }
+
+    fn push(&mut self, t_s: f64, position: Vector2<f64>) {
+        self.newest = (self.newest + 1) % RING;
+        self.ring[self.newest] = (t_s, position);
+        self.len = (self.len + 1).min(RING);
+    }
+
+    /// Direction from the position [`TRAVEL_WINDOW_S`] ago (or the oldest
+    /// kept after it) to the newest, if far enough apart.
+    fn travel_direction(&self, t_s: f64) -> Option<f64> {
+        let newest = self.ring[self.newest].1;
+        let mut from = None;
+        for k in 1..self.len {
+            let (t, p) = self.ring[(self.newest + RING - k) % RING];
+            if t_s - t > TRAVEL_WINDOW_S + 1e-9 {
+                break;
+            }
+            from = Some((t, p));
+        }
+        let (t, p) = from?;
+        let d = newest - p;
+        let needed = MIN_TRAVEL_M * (t_s - t) / TRAVEL_WINDOW_S;
+        (t_s - t >= 0.8 * TRAVEL_WINDOW_S && d.norm() >= needed).then(|| d.y.atan2(d.x))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DT: f64 = 1.0 / 30.0;
+
+    #[test]
+    fn a_swaying_head_on_a_straight_walk_gives_the_direction_of_travel() {
+        let mut b = BodyHeading::new();
+        let body = 0.3f64;
+        let dir = Vector2::new(body.cos(), body.sin());
+        for k in 0..120 {
+            let t = k as f64 * DT;
+            let sway = 5f64.to_radians() * (std::f64::consts::PI * t).sin();
+            let est = b.update(t, dir * t, body + sway, Some((Cue::Straight, -1.0)));
+            if t > 0.6 {
+                assert!((est - body).abs() < 1e-9, "t {t}: {est}");
+                assert!((b.head_offset() - sway).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn a_scanning_head_does_not_turn_the_body() {
+        let mut b = BodyHeading::new();
+        let body = -1.0f64;
+        b.update(0.0, Vector2::zeros(), body, None);
+        for k in 1..90 {
+            let t = k as f64 * DT;
+            let scan = 45f64.to_radians() * (std::f64::consts::PI * t).sin();
+            let est = b.update(t, Vector2::zeros(), body + scan, Some((Cue::StopScan, 0.0)));
+            assert!((est - body).abs() < 1e-12, "{est}");
+        }
+    }
+
+    #[test]
+    fn after_a_scan_the_head_recentres_and_the_body_turns_with_it() {
+        let mut b = BodyHeading::new();
+        b.update(0.0, Vector2::zeros(), 0.0, None);
+        // The scan ends 30 degrees to the left.
+        let left = 30f64.to_radians();
+        b.update(DT, Vector2::zeros(), left, Some((Cue::StopScan, 0.0)));
+        assert!((b.heading()).abs() < 1e-12);
+        // Now a Turn right: the head comes back to the body in 1/6 s while
+        // the body turns right at 60 deg/s.
+        let rate = -60f64.to_radians();
+        let mut body = 0.0;
+        let mut head_offset = left;
+        let mut t = DT;
+        for _ in 0..30 {
+            t += DT;
+            body += rate * DT;
+            head_offset = (head_offset - HEAD_RECENTRE_RPS * DT).max(0.0);
+            let est = b.update(
+                t,
+                Vector2::zeros(),
+                body + head_offset,
+                Some((Cue::TurnRight, DT)),
+            );
+            assert!((est - body).abs() < 1e-9, "{} vs {}", est, body);
+        }
+    }
+
+    #[test]
+    fn standing_still_on_straight_follows_the_head() {
+        // Blocked on Straight: no travel, so the head's turns are the body's.
+        let mut b = BodyHeading::new();
+        b.update(0.0, Vector2::zeros(), 0.0, None);
+        for k in 1..40 {
+            let t = k as f64 * DT;
+            b.update(
+                t,
+                Vector2::zeros(),
+                0.01 * k as f64,
+                Some((Cue::Straight, -5.0)),
+            );
+        }
+        assert!((b.heading() - 0.39).abs() < 1e-9, "{}", b.heading());
+    }
+}
