@@ -499,6 +499,8 @@ fn trials_run_every_pair_summarise_them_and_resume() {
     for r in &rows {
         assert!(r["shortest_m"].as_f64().expect("shortest") > 1.0, "{r}");
         assert!(r["frames"].is_null(), "rows are scalars only");
+        // Map quality is judged along the walk even without a trace.
+        assert!(r["obstacle_cells"].as_u64().expect("cells") > 0, "{r}");
     }
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary"))

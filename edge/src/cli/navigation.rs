@@ -40,6 +40,24 @@ pub enum GuideArg {
     Cane,
 }
 
+impl From<PoseArg> for PoseSource {
+    fn from(a: PoseArg) -> PoseSource {
+        match a {
+            PoseArg::Estimated => PoseSource::Estimated,
+            PoseArg::Truth => PoseSource::Truth,
+        }
+    }
+}
+
+impl From<GuideArg> for Guide {
+    fn from(a: GuideArg) -> Guide {
+        match a {
+            GuideArg::System => Guide::System,
+            GuideArg::Cane => Guide::Cane,
+        }
+    }
+}
+
 /// `simulate` arguments.
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
@@ -304,14 +322,8 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
     let level = level_scene(&building, Some(from.level))?;
     let opts = SimulateOptions {
         seed: a.seed,
-        pose: match a.pose {
-            PoseArg::Estimated => PoseSource::Estimated,
-            PoseArg::Truth => PoseSource::Truth,
-        },
-        guide: match a.guide {
-            GuideArg::System => Guide::System,
-            GuideArg::Cane => Guide::Cane,
-        },
+        pose: a.pose.into(),
+        guide: a.guide.into(),
         keep_trace: a.map.is_some() || a.report.is_some(),
         faults: a.faults.faults(),
         ..SimulateOptions::default()
@@ -424,10 +436,7 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
          (mapping+planning+cue {:.2} ms); map: {:.1} % of obstacle cells found, {:.2} % of free cells marked occupied",
         r.from,
         r.to,
-        match r.guide {
-            Guide::System => "system",
-            Guide::Cane => "cane",
-        },
+        r.guide.name(),
         r.pose,
         r.seed,
         outcome,

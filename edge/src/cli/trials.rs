@@ -15,7 +15,7 @@ use nalgebra::Vector2;
 
 use super::navigation::{GuideArg, PoseArg};
 use super::{level_scene, load_building};
-use crate::sim::closed_loop::{self, SimulateOptions};
+use crate::sim::closed_loop::{self, PoseSource, SimulateOptions};
 use crate::sim::trials::{self, TrialRow, TrialSpec};
 
 /// `trials` arguments.
@@ -61,16 +61,12 @@ pub fn trials(a: TrialsArgs) -> Result<()> {
             .map(|n| n.get())
             .unwrap_or(1)
     });
-    let pose = match a.pose {
-        PoseArg::Estimated => "estimated",
-        PoseArg::Truth => "truth",
-    };
-    let file = std::fs::OpenOptions::new()
+    let pose: PoseSource = a.pose.into();
+    let mut file = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
         .open(&jsonl)
         .with_context(|| format!("cannot write {}", jsonl.display()))?;
-    let file = std::sync::Mutex::new(file);
     for name in &a.buildings {
         let building = load_building(name)?;
         let level = level_scene(&building, None)?;
@@ -84,12 +80,8 @@ pub fn trials(a: TrialsArgs) -> Result<()> {
                         from: from.clone(),
                         to: to.clone(),
                         seed,
-                        guide: match guide {
-                            GuideArg::System => "system",
-                            GuideArg::Cane => "cane",
-                        }
-                        .into(),
-                        pose: pose.into(),
+                        guide: (*guide).into(),
+                        pose,
                     };
                     let done = rows
                         .iter()
@@ -109,7 +101,7 @@ pub fn trials(a: TrialsArgs) -> Result<()> {
             jsonl.display()
         );
         let total = specs.len();
-        let finished = std::sync::Mutex::new((0usize, Vec::<TrialRow>::new()));
+        let mut finished = 0usize;
         let base = SimulateOptions {
             keep_trace: a.maps,
             ..SimulateOptions::default()
@@ -119,70 +111,77 @@ pub fn trials(a: TrialsArgs) -> Result<()> {
                 .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
                 .collect()
         };
-        trials::run_trials(&building, &level, &specs, &base, jobs, &|spec, result| {
-            let mut f = finished.lock().unwrap_or_else(|e| e.into_inner());
-            f.0 += 1;
-            match result {
-                Ok((row, sim)) => {
-                    println!(
-                        "[{}/{total}] {} -> {} ({}, seed {}): {}, {} collisions, {:.1} s, x{:.2}, {:.2} m/s, {:.1} cue changes/min",
-                        f.0,
+        trials::run_trials(
+            &building,
+            &level,
+            &specs,
+            &base,
+            jobs,
+            &mut |spec, result| {
+                finished += 1;
+                match result {
+                    Ok((row, sim)) => {
+                        println!(
+                            "[{}/{total}] {} -> {} ({}, seed {}): {}, {} collisions, {:.1} s, x{:.2}, {:.2} m/s, {:.1} cue changes/min",
+                            finished,
+                            spec.from,
+                            spec.to,
+                            spec.guide.name(),
+                            spec.seed,
+                            if row.arrived {
+                                "arrived"
+                            } else {
+                                row.ended.as_str()
+                            },
+                            row.collisions,
+                            row.time_s,
+                            row.path_ratio,
+                            row.mean_speed_mps,
+                            row.cue_changes_per_min,
+                        );
+                        if a.maps
+                            && let (Some(nav), Some(from), Some(to)) = (
+                                &sim.navigator,
+                                building.find_poi(&spec.from),
+                                building.find_poi(&spec.to),
+                            )
+                        {
+                            let png = a.out.join(format!(
+                                "map-{}-{}-{}-{}-{}.png",
+                                slug(&building.name),
+                                slug(&spec.from),
+                                slug(&spec.to),
+                                spec.guide.name(),
+                                spec.seed
+                            ));
+                            if let Err(e) = closed_loop::map_picture(
+                                nav,
+                                &sim.report.trace,
+                                Vector2::from(from.at),
+                                Vector2::from(to.at),
+                            )
+                            .save(&png)
+                            {
+                                eprintln!("cannot write {}: {e}", png.display());
+                            }
+                        }
+                        let line = serde_json::to_string(&row).expect("a row serialises");
+                        if let Err(e) = writeln!(file, "{line}").and_then(|_| file.flush()) {
+                            eprintln!("cannot append to {}: {e}", jsonl.display());
+                        }
+                        rows.push(row);
+                    }
+                    Err(e) => eprintln!(
+                        "[{}/{total}] {} -> {} ({}, seed {}) failed: {e:#}",
+                        finished,
                         spec.from,
                         spec.to,
-                        spec.guide,
-                        spec.seed,
-                        if row.arrived {
-                            "arrived"
-                        } else {
-                            row.ended.as_str()
-                        },
-                        row.collisions,
-                        row.time_s,
-                        row.path_ratio,
-                        row.mean_speed_mps,
-                        row.cue_changes_per_min,
-                    );
-                    if a.maps
-                        && let (Some(nav), Some(from), Some(to)) = (
-                            &sim.navigator,
-                            building.find_poi(&spec.from),
-                            building.find_poi(&spec.to),
-                        )
-                    {
-                        let png = a.out.join(format!(
-                            "map-{}-{}-{}-{}-{}.png",
-                            slug(&building.name),
-                            slug(&spec.from),
-                            slug(&spec.to),
-                            spec.guide,
-                            spec.seed
-                        ));
-                        if let Err(e) = closed_loop::map_picture(
-                            nav,
-                            &sim.report.trace,
-                            Vector2::from(from.at),
-                            Vector2::from(to.at),
-                        )
-                        .save(&png)
-                        {
-                            eprintln!("cannot write {}: {e}", png.display());
-                        }
-                    }
-                    let line = serde_json::to_string(&row).expect("a row serialises");
-                    let mut out = file.lock().unwrap_or_else(|e| e.into_inner());
-                    if let Err(e) = writeln!(out, "{line}").and_then(|_| out.flush()) {
-                        eprintln!("cannot append to {}: {e}", jsonl.display());
-                    }
-                    f.1.push(row);
+                        spec.guide.name(),
+                        spec.seed
+                    ),
                 }
-                Err(e) => eprintln!(
-                    "[{}/{total}] {} -> {} ({}, seed {}) failed: {e:#}",
-                    f.0, spec.from, spec.to, spec.guide, spec.seed
-                ),
-            }
-        });
-        let (_, new_rows) = finished.into_inner().unwrap_or_else(|e| e.into_inner());
-        rows.extend(new_rows);
+            },
+        );
     }
     let summaries = trials::summarise(&rows);
     let table = trials::markdown(&summaries);

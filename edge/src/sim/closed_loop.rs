@@ -16,7 +16,7 @@ use std::ops::ControlFlow;
 
 use anyhow::{Context, Result, bail};
 use nalgebra::{Vector2, Vector3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use wayfinder_api::{CellState, Cue};
 
 use super::ground_truth::{BODY_BAND_M, OccupancyGrid};
@@ -40,7 +40,7 @@ use crate::stats::Quantiles;
 const INIT_ATTEMPTS: usize = 90;
 
 /// Where the pipeline's pose comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PoseSource {
     /// The visual odometry (the product).
@@ -50,13 +50,33 @@ pub enum PoseSource {
 }
 
 /// Who guides the walker.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Guide {
     /// The Wayfinder pipeline's cues.
     System,
     /// A long cane only (the baseline of the paper's Section 4.1).
     Cane,
+}
+
+impl PoseSource {
+    /// Its name in reports (`estimated`, `truth`).
+    pub fn name(self) -> &'static str {
+        match self {
+            PoseSource::Estimated => "estimated",
+            PoseSource::Truth => "truth",
+        }
+    }
+}
+
+impl Guide {
+    /// Its name in reports (`system`, `cane`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Guide::System => "system",
+            Guide::Cane => "cane",
+        }
+    }
 }
 
 /// Settings of one run.

@@ -10,7 +10,6 @@
 //!
 //! Units: metres, seconds, milliseconds (`*_ms`).
 
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::Result;
@@ -31,10 +30,10 @@ pub struct TrialSpec {
     pub to: String,
     /// Seed.
     pub seed: u64,
-    /// Who guides: `system` or `cane`.
-    pub guide: String,
-    /// Pose source: `estimated` or `truth`.
-    pub pose: String,
+    /// Who guides.
+    pub guide: Guide,
+    /// Pose source.
+    pub pose: PoseSource,
 }
 
 /// What one trial did: the scalar part of its [`SimulationReport`].
@@ -74,6 +73,10 @@ pub struct TrialRow {
     pub straight_toward_obstacle: usize,
     /// Frames the odometry lost.
     pub lost_frames: usize,
+    /// Ground-truth obstacle cells near the walked path that map quality
+    /// was judged on.
+    #[serde(default)]
+    pub obstacle_cells: usize,
     /// Obstacle cells near the path found (fraction).
     pub obstacle_found: f64,
     /// Seen free cells marked occupied (fraction).
@@ -108,6 +111,7 @@ impl TrialRow {
             stop_scan_s: r.stop_scan_s,
             straight_toward_obstacle: r.straight_toward_obstacle,
             lost_frames: r.lost_frames,
+            obstacle_cells: r.map_quality.obstacle_cells,
             obstacle_found: r.map_quality.obstacle_found,
             free_marked_occupied: r.map_quality.free_marked_occupied,
             final_pose_error_m: r.final_pose_error_m,
@@ -162,30 +166,39 @@ fn name_hash(a: &str, b: &str) -> u64 {
 pub type TrialResult = Result<(TrialRow, closed_loop::Simulation)>;
 
 /// Runs `specs` on `building`'s `level` with `jobs` threads; `done` is
-/// called (on the calling thread's behalf, one at a time) as each trial
-/// finishes, with its row or its error, and the full report when
-/// `keep_trace` asked for one.
+/// called on the calling thread as each trial finishes, with its row and
+/// the whole run (the map; the trace when `keep_trace`), or its error.
 pub fn run_trials(
     building: &Building,
     level: &LevelScene,
     specs: &[TrialSpec],
     base: &SimulateOptions,
     jobs: usize,
-    done: &(dyn Fn(&TrialSpec, TrialResult) + Sync),
+    done: &mut dyn FnMut(&TrialSpec, TrialResult),
 ) {
     let next = AtomicUsize::new(0);
-    let report_lock = Mutex::new(());
+    let (send, receive) = std::sync::mpsc::channel();
     std::thread::scope(|s| {
         for _ in 0..jobs.max(1) {
-            s.spawn(|| {
+            let send = send.clone();
+            let next = &next;
+            s.spawn(move || {
                 loop {
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(spec) = specs.get(k) else { break };
-                    let result = run_one(building, level, spec, base);
-                    let _serial = report_lock.lock().unwrap_or_else(|e| e.into_inner());
-                    done(spec, result);
+                    if send
+                        .send((k, run_one(building, level, spec, base)))
+                        .is_err()
+                    {
+                        break;
+                    }
                 }
             });
+        }
+        // The workers hold the only senders now: the loop ends with them.
+        drop(send);
+        for (k, result) in receive {
+            done(&specs[k], result);
         }
     });
 }
@@ -205,8 +218,8 @@ fn run_one(
         .ok_or_else(|| anyhow::anyhow!("no POI {:?} in {}", spec.to, building.name))?;
     let opts = SimulateOptions {
         seed: spec.seed,
-        guide: parse_guide(&spec.guide)?,
-        pose: parse_pose(&spec.pose)?,
+        guide: spec.guide,
+        pose: spec.pose,
         ..base.clone()
     };
     let sim = closed_loop::simulate(
@@ -226,33 +239,15 @@ fn run_one(
     Ok((TrialRow::of(spec.clone(), &sim.report), sim))
 }
 
-/// `system` or `cane`.
-pub fn parse_guide(text: &str) -> Result<Guide> {
-    match text {
-        "system" => Ok(Guide::System),
-        "cane" => Ok(Guide::Cane),
-        other => anyhow::bail!("guide {other:?}: expected system or cane"),
-    }
-}
-
-/// `estimated` or `truth`.
-pub fn parse_pose(text: &str) -> Result<PoseSource> {
-    match text {
-        "estimated" => Ok(PoseSource::Estimated),
-        "truth" => Ok(PoseSource::Truth),
-        other => anyhow::bail!("pose {other:?}: expected estimated or truth"),
-    }
-}
-
 /// The trials of one building with one guide and pose source, summed up.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GroupSummary {
     /// Building name.
     pub building: String,
-    /// `system` or `cane`.
-    pub guide: String,
-    /// `estimated` or `truth`.
-    pub pose: String,
+    /// Who guided.
+    pub guide: Guide,
+    /// Pose source.
+    pub pose: PoseSource,
     /// Trials.
     pub trials: usize,
     /// Distinct start/goal pairs.
@@ -291,13 +286,9 @@ pub struct GroupSummary {
 
 /// Groups rows by (building, guide, pose), in first-seen order.
 pub fn summarise(rows: &[TrialRow]) -> Vec<GroupSummary> {
-    let mut keys: Vec<(String, String, String)> = Vec::new();
+    let mut keys: Vec<(String, Guide, PoseSource)> = Vec::new();
     for r in rows {
-        let k = (
-            r.building.clone(),
-            r.spec.guide.clone(),
-            r.spec.pose.clone(),
-        );
+        let k = (r.building.clone(), r.spec.guide, r.spec.pose);
         if !keys.contains(&k) {
             keys.push(k);
         }
@@ -361,13 +352,13 @@ pub fn markdown(summaries: &[GroupSummary]) -> String {
     s.push_str(&"| --- ".repeat(16));
     s.push_str("|\n");
     for g in summaries {
-        let system = g.guide == "system";
+        let system = g.guide == Guide::System;
         let or_dash = |text: String| if system { text } else { "-".into() };
         s.push_str(&format!(
             "| {} | {} | {} | {} ({}) | {:.0} % | {:.0} % | {} | {} | {:.2} m/s | {:.2} ({:.0} % within 1.2) | {} | {} | {} | {} | {} | {} |\n",
             g.building,
-            g.guide,
-            g.pose,
+            g.guide.name(),
+            g.pose.name(),
             g.trials,
             g.pairs,
             100.0 * g.arrival,
@@ -402,15 +393,15 @@ mod tests {
             .expect("valid")
     }
 
-    fn row(guide: &str, from: &str, seed: u64, arrived: bool, collisions: u32) -> TrialRow {
+    fn row(guide: Guide, from: &str, seed: u64, arrived: bool, collisions: u32) -> TrialRow {
         TrialRow {
             building: "B".into(),
             spec: TrialSpec {
                 from: from.into(),
                 to: "G".into(),
                 seed,
-                guide: guide.into(),
-                pose: "estimated".into(),
+                guide,
+                pose: PoseSource::Estimated,
             },
             arrived,
             ended: "arrived".into(),
@@ -426,6 +417,7 @@ mod tests {
             stop_scan_s: 0.0,
             straight_toward_obstacle: seed as usize,
             lost_frames: 0,
+            obstacle_cells: 100,
             obstacle_found: 0.9,
             free_marked_occupied: 0.01,
             final_pose_error_m: 0.1,
@@ -438,18 +430,15 @@ mod tests {
     #[test]
     fn summaries_count_each_guide_apart() {
         let rows = [
-            row("system", "A", 1, true, 0),
-            row("system", "A", 2, true, 2),
-            row("system", "C", 3, false, 0),
-            row("cane", "A", 1, false, 10),
+            row(Guide::System, "A", 1, true, 0),
+            row(Guide::System, "A", 2, true, 2),
+            row(Guide::System, "C", 3, false, 0),
+            row(Guide::Cane, "A", 1, false, 10),
         ];
         let s = summarise(&rows);
         assert_eq!(s.len(), 2);
         let sys = &s[0];
-        assert_eq!(
-            (sys.guide.as_str(), sys.trials, sys.pairs),
-            ("system", 3, 2)
-        );
+        assert_eq!((sys.guide, sys.trials, sys.pairs), (Guide::System, 3, 2));
         assert!((sys.arrival - 2.0 / 3.0).abs() < 1e-12);
         assert!((sys.collision_free - 2.0 / 3.0).abs() < 1e-12);
         assert_eq!(sys.collisions, 2);
