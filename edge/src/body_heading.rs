@@ -82,11 +82,6 @@ impl BodyHeading {
         }
     }
 
-    /// Forgets everything (a new navigation, or the pose was reset).
-    pub fn reset(&mut self) {
-        *self = BodyHeading::new();
-    }
-
     /// The current estimate, rad.
     pub fn heading(&self) -> f64 {
         self.body

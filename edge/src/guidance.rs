@@ -245,19 +245,17 @@ impl CueGenerator {
     /// now until the turn has stopped; the rotation after now is returned.
     pub fn pending_rotation(&self, t_s: f64) -> f64 {
         let c = &self.config;
-        let history = &self.history[..self.history_len];
-        let Some(&(first_t, _)) = history.first() else {
+        let Some(&(first_t, _)) = self.history[..self.history_len].first() else {
             return 0.0;
         };
+        // From now on the cue is assumed Straight.
         let commanded = |tau: f64| -> f64 {
-            let acted = tau - c.reaction_s;
-            if acted >= t_s {
+            if tau - c.reaction_s >= t_s {
                 return 0.0;
             }
-            let k = history.partition_point(|&(t, _)| t <= acted);
-            match k.checked_sub(1).map(|k| history[k].1) {
-                Some(Cue::TurnLeft) => c.user_turn_rate_rps,
-                Some(Cue::TurnRight) => -c.user_turn_rate_rps,
+            match self.acting_on(tau) {
+                Some((Cue::TurnLeft, _)) => c.user_turn_rate_rps,
+                Some((Cue::TurnRight, _)) => -c.user_turn_rate_rps,
                 _ => 0.0,
             }
         };
