@@ -785,14 +785,16 @@ mod tests {
         }
     }
 
-    #[test]
-    fn straight_that_goes_nowhere_stops_maps_the_touch_and_turns_away() {
-        // Known floor all around, the goal straight ahead, and a user who
-        // does not move on Straight (standing against something unmapped).
+    /// A navigator on known floor (y 2-8 m) with `obstacles` mapped, the
+    /// goal 10 m straight ahead, stepped for 5 s by a user who never moves
+    /// (standing against something): the cues, and the frame of the stall.
+    fn stand_on_straight(
+        obstacles: &[Vector2<f64>],
+    ) -> (Navigator, Vec<(Cue, Option<StopReason>)>, usize) {
         let (mut nav, k, pose) = navigator();
         let (rgb, depth) = blank(&k);
         nav.gtm.begin_update();
-        let miss = nav.gtm.rule().miss;
+        let (miss, hit) = (nav.gtm.rule().miss, nav.gtm.rule().hit);
         for j in 40..160 {
             for i in 0..400 {
                 for _ in 0..10 {
@@ -800,37 +802,107 @@ mod tests {
                 }
             }
         }
+        for &p in obstacles {
+            let (i, j) = nav.gtm.cell_of(p).expect("inside");
+            for _ in 0..20 {
+                nav.gtm.observe(i, j, hit);
+            }
+        }
         nav.chamfer.update(&nav.gtm);
         nav.weights.update(&nav.gtm, &nav.chamfer);
         nav.set_goal(Vector2::new(15.0, 5.0));
-        let ahead = nav.gtm.cell_of(Vector2::new(5.3, 5.0)).expect("inside");
-        let mut cues = Vec::new();
-        for f in 0..150 {
-            let out = nav.step(&posed(f as f64 / 30.0, &rgb, &depth, pose));
-            cues.push((f, out.cue, out.stop));
-        }
+        let cues: Vec<_> = (0..150)
+            .map(|f| {
+                let out = nav.step(&posed(f as f64 / 30.0, &rgb, &depth, pose));
+                (out.cue, out.stop)
+            })
+            .collect();
         let stall = cues
             .iter()
-            .position(|c| c.2 == Some(StopReason::ObstacleAhead))
+            .position(|c| c.1 == Some(StopReason::ObstacleAhead))
             .expect("the stall is noticed");
         // Straight first, for the stall time.
         assert!(
-            cues[..stall].iter().all(|c| c.1 == Cue::Straight),
+            cues[..stall].iter().all(|c| c.0 == Cue::Straight),
             "{cues:?}"
         );
         assert!((stall as f64 / 30.0 - STALL_S).abs() < 0.1, "{stall}");
+        (nav, cues, stall)
+    }
+
+    #[test]
+    fn straight_that_goes_nowhere_stops_maps_the_touch_and_turns_away() {
+        // Nothing mapped near the user: the touch goes into the map.
+        let (nav, cues, stall) = stand_on_straight(&[]);
+        let ahead = nav.gtm.cell_of(Vector2::new(5.3, 5.0)).expect("inside");
         assert!(nav.gtm.is_obstacle(ahead.0, ahead.1), "the touch is mapped");
         // Afterwards: never Straight into it again; a turn away instead.
         assert!(
-            cues[stall..].iter().all(|c| c.1 != Cue::Straight),
+            cues[stall..].iter().all(|c| c.0 != Cue::Straight),
             "{cues:?}"
         );
         assert!(
             cues[stall..]
                 .iter()
-                .any(|c| matches!(c.1, Cue::TurnLeft | Cue::TurnRight)),
+                .any(|c| matches!(c.0, Cue::TurnLeft | Cue::TurnRight)),
             "{cues:?}"
         );
+    }
+
+    #[test]
+    fn a_user_hemmed_in_between_two_obstacles_still_gets_a_plan_out() {
+        // Obstacles 0.28 m each side of the user, 0.4 m long: every cell
+        // within the body radius is blocked, the nearest free one under
+        // 0.5 m away.
+        let (mut nav, k, pose) = navigator();
+        let (rgb, depth) = blank(&k);
+        nav.gtm.begin_update();
+        let (miss, hit) = (nav.gtm.rule().miss, nav.gtm.rule().hit);
+        for j in 40..160 {
+            for i in 0..400 {
+                for _ in 0..10 {
+                    nav.gtm.observe(i, j, miss);
+                }
+            }
+        }
+        for k in 0..8 {
+            for y in [5.28, 4.72] {
+                let (i, j) = nav
+                    .gtm
+                    .cell_of(Vector2::new(4.825 + 0.05 * k as f64, y))
+                    .expect("inside");
+                for _ in 0..20 {
+                    nav.gtm.observe(i, j, hit);
+                }
+            }
+        }
+        nav.chamfer.update(&nav.gtm);
+        nav.weights.update(&nav.gtm, &nav.chamfer);
+        let here = nav.gtm.cell_of(Vector2::new(5.0, 5.0)).expect("inside");
+        assert!(nav.nearest_unblocked(here, 0.25).is_none());
+        nav.set_goal(Vector2::new(15.0, 5.0));
+        let out = nav.step(&posed(0.0, &rgb, &depth, pose));
+        assert_ne!(out.stop, Some(StopReason::NoPath));
+        let cost = out.path_cost_m.expect("a plan out");
+        assert!((9.5..14.0).contains(&cost), "{cost:.2}");
+    }
+
+    #[test]
+    fn a_stall_beside_a_mapped_wall_is_not_mapped_again() {
+        // A wall mapped 0.28 m to the user's left (beside the walking line,
+        // outside the proximity alert's corridor) blocks the user's own
+        // cell: the stall is explained by the map, and no bump walls the
+        // user in.
+        let wall: Vec<Vector2<f64>> = (0..20)
+            .map(|k| Vector2::new(4.5 + 0.05 * k as f64, 5.28))
+            .collect();
+        let (nav, _, _) = stand_on_straight(&wall);
+        let here = nav.gtm.cell_of(Vector2::new(5.0, 5.0)).expect("inside");
+        assert!(nav.weights.is_blocked(here.0, here.1));
+        for p in [Vector2::new(5.3, 5.0), Vector2::new(5.28, 4.85)] {
+            let (i, j) = nav.gtm.cell_of(p).expect("inside");
+            assert!(!nav.gtm.is_obstacle(i, j), "bumped at {p:?}");
+        }
     }
 
     #[test]
