@@ -785,12 +785,11 @@ mod tests {
         }
     }
 
-    /// A navigator on known floor (y 2-8 m) with `obstacles` mapped, the
-    /// goal 10 m straight ahead, stepped for 5 s by a user who never moves
-    /// (standing against something): the cues, and the frame of the stall.
-    fn stand_on_straight(
+    /// A navigator at (5, 5) facing +x on known floor (y 2-8 m) with
+    /// `obstacles` mapped, and blank images to step it with.
+    fn on_known_floor(
         obstacles: &[Vector2<f64>],
-    ) -> (Navigator, Vec<(Cue, Option<StopReason>)>, usize) {
+    ) -> (Navigator, Vec<u8>, Vec<u16>, Isometry3<f64>) {
         let (mut nav, k, pose) = navigator();
         let (rgb, depth) = blank(&k);
         nav.gtm.begin_update();
@@ -810,6 +809,16 @@ mod tests {
         }
         nav.chamfer.update(&nav.gtm);
         nav.weights.update(&nav.gtm, &nav.chamfer);
+        (nav, rgb, depth, pose)
+    }
+
+    /// A navigator on known floor (y 2-8 m) with `obstacles` mapped, the
+    /// goal 10 m straight ahead, stepped for 5 s by a user who never moves
+    /// (standing against something): the cues, and the frame of the stall.
+    fn stand_on_straight(
+        obstacles: &[Vector2<f64>],
+    ) -> (Navigator, Vec<(Cue, Option<StopReason>)>, usize) {
+        let (mut nav, rgb, depth, pose) = on_known_floor(obstacles);
         nav.set_goal(Vector2::new(15.0, 5.0));
         let cues: Vec<_> = (0..150)
             .map(|f| {
@@ -854,30 +863,10 @@ mod tests {
         // Obstacles 0.28 m each side of the user, 0.4 m long: every cell
         // within the body radius is blocked, the nearest free one under
         // 0.5 m away.
-        let (mut nav, k, pose) = navigator();
-        let (rgb, depth) = blank(&k);
-        nav.gtm.begin_update();
-        let (miss, hit) = (nav.gtm.rule().miss, nav.gtm.rule().hit);
-        for j in 40..160 {
-            for i in 0..400 {
-                for _ in 0..10 {
-                    nav.gtm.observe(i, j, miss);
-                }
-            }
-        }
-        for k in 0..8 {
-            for y in [5.28, 4.72] {
-                let (i, j) = nav
-                    .gtm
-                    .cell_of(Vector2::new(4.825 + 0.05 * k as f64, y))
-                    .expect("inside");
-                for _ in 0..20 {
-                    nav.gtm.observe(i, j, hit);
-                }
-            }
-        }
-        nav.chamfer.update(&nav.gtm);
-        nav.weights.update(&nav.gtm, &nav.chamfer);
+        let sides: Vec<Vector2<f64>> = (0..8)
+            .flat_map(|k| [5.28, 4.72].map(|y| Vector2::new(4.825 + 0.05 * k as f64, y)))
+            .collect();
+        let (mut nav, rgb, depth, pose) = on_known_floor(&sides);
         let here = nav.gtm.cell_of(Vector2::new(5.0, 5.0)).expect("inside");
         assert!(nav.nearest_unblocked(here, 0.25).is_none());
         nav.set_goal(Vector2::new(15.0, 5.0));
