@@ -20,6 +20,7 @@ use wayfinder_edge::mapping::chamfer::ChamferMap;
 use wayfinder_edge::mapping::global_map::GlobalMap;
 use wayfinder_edge::mapping::traversability::{TraversabilityConfig, TraversabilityMap};
 use wayfinder_edge::mapping::voxel_map::{VoxelConfig, VoxelMap};
+use wayfinder_edge::navigator::NavigatorConfig;
 use wayfinder_edge::planning::dstar_lite::{DStarLite, DenseWeights};
 use wayfinder_edge::planning::waypoint::{MapView, WaypointConfig, WaypointSelector};
 use wayfinder_edge::planning::weights::{PlanningWeights, WeightConfig};
@@ -145,6 +146,7 @@ fn mapping(c: &mut Criterion) {
     let mut path = Vec::new();
     planner.path_into(&weights, &mut path);
     let mut selector = WaypointSelector::new(WaypointConfig::default());
+    let alert = NavigatorConfig::default().alert();
     let mut cues = CueGenerator::new(CueConfig::default());
     let mut t = 0.0;
     c.bench_function("waypoint_and_cue_office", |b| {
@@ -154,6 +156,7 @@ fn mapping(c: &mut Criterion) {
                 gtm: &gtm,
                 chamfer: &chamfer,
                 weights: &weights,
+                alert: &alert,
             };
             selector.select(&map, black_box(&path), start, 0.0, &|_| 0.0);
             t += 1.0 / 30.0;

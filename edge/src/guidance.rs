@@ -194,6 +194,23 @@ impl CueGenerator {
     /// ([`pending_rotation`](CueGenerator::pending_rotation)); a prediction
     /// that passes the waypoint gives Straight.
     pub fn steer_predicted(&mut self, theta_rad: f64, t_s: f64) -> Cue {
+        self.steer_predicted_facing(theta_rad, t_s, false)
+    }
+
+    /// [`steer_predicted`](CueGenerator::steer_predicted) for a user whose
+    /// present facing may be blocked (`facing_blocked`: an obstacle within
+    /// the proximity alert's reach the way the body faces now). A turn then
+    /// does not end yet, even when the turn still to come would leave the
+    /// user facing the waypoint: a user quicker than the model stops
+    /// turning sooner, and Straight would send them into what they face.
+    /// The turn goes on until the body faces clear floor; the overshoot is
+    /// corrected by the next cues.
+    pub fn steer_predicted_facing(
+        &mut self,
+        theta_rad: f64,
+        t_s: f64,
+        facing_blocked: bool,
+    ) -> Cue {
         let pending = self.pending_rotation(t_s);
         self.last_pending_rad = pending;
         let predicted = theta_rad + pending;
@@ -217,7 +234,8 @@ impl CueGenerator {
             Cue::TurnLeft => theta < -0.5 * frame_turn,
             _ => false,
         };
-        if cue == Cue::Straight && short {
+        let turning = matches!(before, Cue::TurnLeft | Cue::TurnRight);
+        if cue == Cue::Straight && (short || (turning && facing_blocked)) {
             cue = before;
             self.current = before;
         }
@@ -433,6 +451,28 @@ mod tests {
             let end = turn_in_place(start, 5.0);
             assert!(end.abs() < 1.5, "from {start} degrees: {end:.2} left");
         }
+    }
+
+    #[test]
+    fn a_turn_goes_on_while_the_body_faces_an_obstacle() {
+        // As in the test above: at -23 degrees the turn still to come ends
+        // facing the waypoint, so the turn would end now.
+        let turn_to_there = |facing_blocked: bool| {
+            let mut g = CueGenerator::new(CueConfig::default());
+            g.steer_predicted(deg(-40.0), 0.0);
+            g.steer_predicted(deg(-27.0), 0.5);
+            g.steer_predicted(deg(-25.0), 0.5 + 1.0 / 30.0);
+            g.steer_predicted_facing(deg(-23.0), 0.5 + 2.0 / 30.0, facing_blocked)
+        };
+        assert_eq!(turn_to_there(false), Cue::Straight);
+        // But the body faces an obstacle now: a quicker user would walk
+        // into it, so the turn goes on.
+        assert_eq!(turn_to_there(true), Cue::TurnLeft);
+        // Not turning (the waypoint is ahead): Straight is the cue, and the
+        // proximity alert stops the user (that is the navigator's part).
+        let mut g = CueGenerator::new(CueConfig::default());
+        g.stop(0.0);
+        assert_eq!(g.steer_predicted_facing(deg(2.0), 1.0, true), Cue::Straight);
     }
 
     #[test]

@@ -28,6 +28,7 @@ use crate::mapping::traversability::{TraversabilityConfig, TraversabilityMap};
 use crate::mapping::voxel_map::{VoxelConfig, VoxelMap};
 use crate::odometry::{Health, OdometryConfig, TrackingState, VisualOdometry};
 use crate::planning::dstar_lite::DStarLite;
+use crate::planning::proximity::ProximityAlert;
 use crate::planning::waypoint::{MapView, Selection, Waypoint, WaypointConfig, WaypointSelector};
 use crate::planning::weights::{PlanningWeights, WeightConfig};
 
@@ -59,6 +60,16 @@ pub struct NavigatorConfig {
     /// and scan (half the walker's 2 s sweep), and the vest does not
     /// flicker between the alert and a turn.
     pub alert_hold_s: f64,
+}
+
+impl NavigatorConfig {
+    /// The proximity alert of this body radius and proximity distance.
+    pub fn alert(&self) -> ProximityAlert {
+        ProximityAlert {
+            body_radius_m: self.body_radius_m,
+            proximity_m: self.proximity_m,
+        }
+    }
 }
 
 impl Default for NavigatorConfig {
@@ -171,6 +182,7 @@ pub struct Navigator {
     path: Vec<(usize, usize)>,
     waypoints: WaypointSelector,
     cues: CueGenerator,
+    alert: ProximityAlert,
     body: BodyHeading,
     goal: Option<Vector2<f64>>,
     /// End of the current proximity alert, s.
@@ -212,6 +224,7 @@ impl Navigator {
             path: Vec::with_capacity(1 << 14),
             waypoints: WaypointSelector::new(config.waypoint),
             cues: CueGenerator::new(config.cue),
+            alert: config.alert(),
             body: BodyHeading::new(),
             goal: None,
             alert_until_s: f64::NEG_INFINITY,
@@ -501,6 +514,7 @@ impl Navigator {
             gtm: &self.gtm,
             chamfer: &self.chamfer,
             weights: &self.weights,
+            alert: &self.alert,
         };
         let (planner, cell_m) = (&self.planner, self.gtm.cell_m());
         let cost_to_goal = |c: (usize, usize)| planner.cost_to_goal(c).to_f64() * cell_m;
@@ -525,15 +539,25 @@ impl Navigator {
             return Some(StopReason::MapUnknownAhead);
         };
         out.waypoint = Some(w);
-        out.cue = self
-            .cues
-            .steer_predicted(rotation_to(position, heading, w.at), t_s);
+        let along = |a: f64| Vector2::new(a.cos(), a.sin());
+        let facing_blocked = self
+            .alert
+            .obstacle_ahead(&self.gtm, position, along(heading));
+        out.cue = self.cues.steer_predicted_facing(
+            rotation_to(position, heading, w.at),
+            t_s,
+            facing_blocked,
+        );
         // Walking on into something close is what the alert is for; turning
-        // away from it is not stopped. The walking line is the one the user
-        // will face once the turns already cued have run out.
+        // away from it is not stopped. Straight needs both the way the body
+        // faces now and the walking line (the one the user will face once
+        // the turns already cued have run out) clear.
         let walking = heading + self.cues.last_pending_rotation();
         if out.cue == Cue::Straight
-            && self.obstacle_ahead(position, Vector2::new(walking.cos(), walking.sin()))
+            && (facing_blocked
+                || self
+                    .alert
+                    .obstacle_ahead(&self.gtm, position, along(walking)))
         {
             self.alert_until_s = t_s + self.config.alert_hold_s;
             return Some(StopReason::ObstacleAhead);
@@ -589,34 +613,6 @@ impl Navigator {
         let k = cells.min(self.path.len().checked_sub(1)?);
         (k > 0).then(|| self.gtm.centre(self.path[k]))
     }
-
-    /// Whether a known obstacle lies ahead of the body within the proximity
-    /// distance, in a corridor of `alert_half_width` of the body radius
-    /// (things the body would meet head-on, not walls it walks beside).
-    fn obstacle_ahead(&self, position: Vector2<f64>, forward: Vector2<f64>) -> bool {
-        let n = forward.norm();
-        if n < 1e-6 {
-            return false;
-        }
-        let f = forward / n;
-        let left = Vector2::new(-f.y, f.x);
-        let cell = self.gtm.cell_m();
-        let r = self.config.body_radius_m;
-        let reach = r + self.config.proximity_m;
-        let steps_f = (reach / (0.5 * cell)).ceil() as i64;
-        let steps_l = (ALERT_HALF_WIDTH * r / (0.5 * cell)).floor() as i64;
-        for a in 1..=steps_f {
-            for b in -steps_l..=steps_l {
-                let p = position + f * (a as f64 * 0.5 * cell) + left * (b as f64 * 0.5 * cell);
-                if let Some((i, j)) = self.gtm.cell_of(p)
-                    && self.gtm.is_obstacle(i, j)
-                {
-                    return true;
-                }
-            }
-        }
-        false
-    }
 }
 
 /// How far from a blocked goal the plan may end instead, m: the body radius
@@ -638,11 +634,6 @@ const STALL_MOVE_M: f64 = 0.15;
 /// How far along the path the user is turned to face when nothing ahead is
 /// confirmed yet, m.
 const ORIENT_ALONG_M: f64 = 1.5;
-
-/// Half-width of the proximity alert's corridor, as a fraction of the body
-/// radius: an obstacle this far to the side of the walking line is met by
-/// the body's front, not grazed by its side.
-pub const ALERT_HALF_WIDTH: f64 = 0.8;
 
 fn ms(a: Instant, b: Instant) -> f64 {
     (b - a).as_secs_f64() * 1e3
@@ -856,6 +847,42 @@ mod tests {
                 .any(|c| matches!(c.0, Cue::TurnLeft | Cue::TurnRight)),
             "{cues:?}"
         );
+    }
+
+    #[test]
+    fn a_turn_away_from_an_obstacle_ends_only_once_the_body_faces_clear_floor() {
+        // A post 0.45 m ahead, a little to the left; the way lies 20 degrees
+        // to the right. The user, who stands still here, is modelled as
+        // turning on the cues: after a few frames the turn still to come
+        // would end facing the way, but the body still faces the post, so
+        // the turn goes on (a Straight now would stop a quick user facing
+        // the post, and the alert would stop the turn).
+        let (mut nav, rgb, depth, pose) = on_known_floor(&[Vector2::new(5.45, 5.15)]);
+        let along = |a: f64| Vector2::new(a.cos(), a.sin());
+        assert!(
+            nav.alert
+                .obstacle_ahead(&nav.gtm, Vector2::new(5.0, 5.0), along(0.0))
+        );
+        nav.set_goal(Vector2::new(10.0, 5.0 - 5.0 * 20f64.to_radians().tan()));
+        let cues: Vec<_> = (0..60)
+            .map(|f| {
+                let out = nav.step(&posed(f as f64 / 30.0, &rgb, &depth, pose));
+                (out.cue, out.stop)
+            })
+            .collect();
+        assert!(
+            cues.iter().all(|c| *c == (Cue::TurnRight, None)),
+            "{cues:?}"
+        );
+        // The same with the post out of the way: the turn ends early, as
+        // the model of the user says it should.
+        let (mut nav, rgb, depth, pose) = on_known_floor(&[]);
+        nav.set_goal(Vector2::new(10.0, 5.0 - 5.0 * 20f64.to_radians().tan()));
+        let straight = (0..60)
+            .map(|f| nav.step(&posed(f as f64 / 30.0, &rgb, &depth, pose)).cue)
+            .position(|c| c == Cue::Straight)
+            .expect("the turn ends");
+        assert!((1..20).contains(&straight), "{straight}");
     }
 
     #[test]

@@ -1,10 +1,12 @@
 //! Path planning on the global traversability map (the paper's Section
 //! 3.4): exact grid costs ([`cost`]), incremental D* Lite ([`dstar_lite`]),
-//! the ASCII grid planner of `wayfinder-edge plan` ([`ascii_grid`]) and
-//! waypoint selection ([`waypoint`]).
+//! the ASCII grid planner of `wayfinder-edge plan` ([`ascii_grid`]),
+//! waypoint selection ([`waypoint`]) and the proximity alert's geometry
+//! ([`proximity`]).
 
 pub mod ascii_grid;
 pub mod cost;
 pub mod dstar_lite;
+pub mod proximity;
 pub mod waypoint;
 pub mod weights;

@@ -11,11 +11,16 @@
 //!   `f(C) = w1 (d(C, D1) + d(C, D2)) + w2 CF(C)` (equation 5), with CF the
 //!   chamfer distance in metres (capped) and `w2 < 0`, so that the clearance
 //!   term pushes the waypoint away from obstacles. W is always a known
-//!   traversable cell; when there is none, the map ahead is unknown.
+//!   traversable cell; when there is none, the map ahead is unknown. Of
+//!   the candidates, the cheapest the user can walk toward without the
+//!   proximity alert stopping them wins ([`ProximityAlert`]): in a narrow
+//!   gap, a waypoint approached at an angle ends with the wall or chair
+//!   beside the gap within the alert's reach, and no Straight comes.
 //!
 //! The waypoint is kept until one of the paper's triggers fires: the user
 //! moved or turned more than a threshold since it was chosen, it is no
-//! longer visible, or the user reached its vicinity.
+//! longer visible, or the user reached its vicinity; or until its approach
+//! is no longer clear of the alert (the map grew an obstacle there).
 //!
 //! Visibility near the user: the glass-mounted camera, pitched down, does not
 //! see the floor nearer than about 2 m ahead, so cells next to the user are
@@ -29,6 +34,7 @@ use nalgebra::Vector2;
 use wayfinder_api::CellState;
 
 use super::dstar_lite::CellWeights;
+use super::proximity::ProximityAlert;
 use super::weights::PlanningWeights;
 use crate::angle::wrap_angle;
 use crate::mapping::chamfer::ChamferMap;
@@ -111,6 +117,8 @@ pub struct MapView<'a> {
     pub chamfer: &'a ChamferMap,
     /// The planner's weights (blocked cells).
     pub weights: &'a PlanningWeights,
+    /// The proximity alert the user will walk under.
+    pub alert: &'a ProximityAlert,
 }
 
 impl MapView<'_> {
@@ -185,6 +193,9 @@ pub struct WaypointSelector {
     config: WaypointConfig,
     current: Option<Waypoint>,
     chosen_at: (Vector2<f64>, f64),
+    /// Candidate cells around D1 with their equation (5) cost and scan
+    /// order (kept between calls: no allocation after warm-up).
+    candidates: Vec<(f64, u32, (usize, usize))>,
 }
 
 impl WaypointSelector {
@@ -194,6 +205,7 @@ impl WaypointSelector {
             config,
             current: None,
             chosen_at: (Vector2::zeros(), 0.0),
+            candidates: Vec::new(),
         }
     }
 
@@ -242,15 +254,19 @@ impl WaypointSelector {
             let near = (position - w.at).norm() <= c.reached_m;
             let goal_reached = path.len() == 1;
             let visible = map.visible(here, w.cell, position, c.blind_radius_m);
+            let approachable = map
+                .alert
+                .approach_is_clear(map.gtm, position, w.at, c.reached_m);
             if moved < c.update_motion_m
                 && turned < c.update_rotation_rad
                 && !near
                 && !goal_reached
                 && visible
+                && approachable
             {
                 return Selection::Kept;
             }
-            if visible && !near && !goal_reached {
+            if visible && approachable && !near && !goal_reached {
                 keepable = Some(w);
             }
         }
@@ -278,8 +294,18 @@ impl WaypointSelector {
         }
     }
 
+    /// Equation (5)'s waypoint: of the cells around D1 (known floor,
+    /// unblocked, visible from the user), the cheapest whose approach is
+    /// clear of the proximity alert ([`ProximityAlert::approach_is_clear`],
+    /// up to `reached_m` before it, where the next waypoint takes over);
+    /// if no approach is clear, the cheapest visible one (the alert then
+    /// stops the user, as it must). A waypoint whose approach ends with the
+    /// alert firing leads into a narrow gap at an angle the body cannot
+    /// turn out of: facing the gap from its entrance would put the wall or
+    /// the chair beside it within the alert's reach, and no Straight would
+    /// ever come.
     fn choose(
-        &self,
+        &mut self,
         map: &MapView,
         path: &[(usize, usize)],
         user: Vector2<f64>,
@@ -304,7 +330,7 @@ impl WaypointSelector {
         let r = (c.search_radius_m / cell_m).round() as i64;
         let centre = |cell: (usize, usize)| map.gtm.centre(cell);
         let (p1, p2) = (centre(d1), centre(d2));
-        let mut best: Option<(f64, (usize, usize))> = None;
+        self.candidates.clear();
         for dj in -r..=r {
             for di in -r..=r {
                 if di * di + dj * dj > r * r {
@@ -326,17 +352,29 @@ impl WaypointSelector {
                 let p = centre(cell);
                 let cf = map.chamfer.metres(cell.0, cell.1, cell_m);
                 let f = c.w1 * ((p - p1).norm() + (p - p2).norm()) + c.w2 * cf;
-                // Ties: the first in scan order (deterministic).
-                if best.is_some_and(|(bf, _)| f >= bf) {
-                    continue;
-                }
-                if !map.visible(here, cell, user, blind) {
-                    continue;
-                }
-                best = Some((f, cell));
+                let order = self.candidates.len() as u32;
+                self.candidates.push((f, order, cell));
             }
         }
-        let (_, cell) = best?;
+        // Cheapest first; ties: the first in scan order (deterministic).
+        self.candidates
+            .sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut fallback = None;
+        let mut chosen = None;
+        for &(_, _, cell) in &self.candidates {
+            if !map.visible(here, cell, user, blind) {
+                continue;
+            }
+            fallback.get_or_insert(cell);
+            if map
+                .alert
+                .approach_is_clear(map.gtm, user, centre(cell), c.reached_m)
+            {
+                chosen = Some(cell);
+                break;
+            }
+        }
+        let cell = chosen.or(fallback)?;
         Some(Waypoint {
             cell,
             at: centre(cell),
@@ -352,6 +390,11 @@ mod tests {
     use crate::mapping::global_map::GlobalMap;
     use crate::planning::weights::WeightConfig;
     use wayfinder_api::FusionRule;
+
+    const ALERT: ProximityAlert = ProximityAlert {
+        body_radius_m: 0.25,
+        proximity_m: 0.3,
+    };
 
     /// A known map from a picture ('#' obstacle, '.' floor, ' ' unknown),
     /// first line the top row; each character is 4 x 4 cells (20 cm).
@@ -401,6 +444,7 @@ mod tests {
             gtm: &gtm,
             chamfer: &chamfer,
             weights: &weights,
+            alert: &ALERT,
         };
         let user = Vector2::new(0.5, 0.7);
         let here = gtm.cell_of(user).expect("inside");
@@ -443,6 +487,7 @@ mod tests {
             gtm: &gtm,
             chamfer: &chamfer,
             weights: &weights,
+            alert: &ALERT,
         };
         // The corridor's middle is y = 0.7 m; the side corridor's x = 2.5 m.
         let user = Vector2::new(0.3, 0.7);
@@ -495,6 +540,7 @@ mod tests {
             gtm: &gtm,
             chamfer: &chamfer,
             weights: &weights,
+            alert: &ALERT,
         };
         let user = Vector2::new(2.0, 1.0);
         let here = gtm.cell_of(user).expect("inside");
@@ -521,12 +567,80 @@ mod tests {
     }
 
     #[test]
+    fn the_waypoint_is_one_the_user_can_walk_to_without_the_alert_stopping_them() {
+        // Open floor with a post (x 2.0-2.2 m, y 1.2-1.4 m). The user stands
+        // 0.27 m from its corner, inside its inflation (where a turn toward
+        // a narrow gap leaves a user), and the plan starts just below.
+        let mut picture = ["........................."; 10];
+        picture[3] = "..........#..............";
+        let (gtm, chamfer, weights) = map_from(&picture);
+        let user = Vector2::new(1.78, 1.05);
+        let start = gtm.cell_of(Vector2::new(1.78, 0.875)).expect("inside");
+        assert!(!weights.is_blocked(start.0, start.1));
+        let path: Vec<_> = (start.0..=80).map(|i| (i, start.1)).collect();
+        let choose = |alert: &ProximityAlert| {
+            let map = MapView {
+                gtm: &gtm,
+                chamfer: &chamfer,
+                weights: &weights,
+                alert,
+            };
+            let mut sel = WaypointSelector::new(WaypointConfig::default());
+            assert_eq!(sel.select(&map, &path, user, 0.0, &|_| 0.0), Selection::New);
+            let w = sel.current().expect("chosen");
+            assert!(map.visible(start, w.cell, user, 2.0));
+            w
+        };
+        let reached = WaypointConfig::default().reached_m;
+        // Equation (5) alone (an alert of no size) leads past the post's
+        // corner: walking there, the alert fires.
+        let unchecked = choose(&ProximityAlert {
+            body_radius_m: 0.0,
+            proximity_m: 0.0,
+        });
+        assert!(!ALERT.approach_is_clear(&gtm, user, unchecked.at, reached));
+        // With the alert: another cell around the same D1, whose approach
+        // is clear.
+        let w = choose(&ALERT);
+        assert_eq!(w.d1, unchecked.d1);
+        assert_ne!(w.cell, unchecked.cell);
+        assert!(ALERT.approach_is_clear(&gtm, user, w.at, reached));
+        assert!((w.at - gtm.centre(w.d1)).norm() <= WaypointConfig::default().search_radius_m);
+        // A kept waypoint whose approach stops being clear (here: the alert
+        // grows from nothing to its size; on the way, a new obstacle
+        // mapped) is chosen again, though no paper trigger fired.
+        let mut sel = WaypointSelector::new(WaypointConfig::default());
+        let view = |alert| MapView {
+            gtm: &gtm,
+            chamfer: &chamfer,
+            weights: &weights,
+            alert,
+        };
+        let none = ProximityAlert {
+            body_radius_m: 0.0,
+            proximity_m: 0.0,
+        };
+        sel.select(&view(&none), &path, user, 0.0, &|_| 0.0);
+        assert_eq!(sel.current(), Some(unchecked));
+        assert_eq!(
+            sel.select(&view(&none), &path, user, 0.0, &|_| 0.0),
+            Selection::Kept
+        );
+        assert_eq!(
+            sel.select(&view(&ALERT), &path, user, 0.0, &|_| 0.0),
+            Selection::New
+        );
+        assert_eq!(sel.current(), Some(w));
+    }
+
+    #[test]
     fn nothing_visible_says_so() {
         let (gtm, chamfer, weights) = map_from(&["                    "; 20]);
         let map = MapView {
             gtm: &gtm,
             chamfer: &chamfer,
             weights: &weights,
+            alert: &ALERT,
         };
         let user = Vector2::new(0.5, 0.5);
         let here = gtm.cell_of(user).expect("inside");

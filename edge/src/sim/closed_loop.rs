@@ -29,10 +29,9 @@ use crate::angle::wrap_angle;
 use crate::camera::Intrinsics;
 use crate::guidance::{CUE_TIMEOUT_S, StopReason};
 use crate::initialisation::{InitConfig, InitInput, initialise, mean};
-use crate::navigator::{
-    ALERT_HALF_WIDTH, NavFrame, NavOutput, NavTimes, Navigator, NavigatorConfig, camera_heading,
-};
+use crate::navigator::{NavFrame, NavOutput, NavTimes, Navigator, NavigatorConfig, camera_heading};
 use crate::odometry::{TrackingState, integrate_gyro};
+use crate::planning::proximity::ALERT_HALF_WIDTH;
 use crate::stats::Quantiles;
 
 /// Frames the initialisation may try (3 s: a head sweep) before the run
