@@ -254,9 +254,9 @@ impl WaypointSelector {
             let near = (position - w.at).norm() <= c.reached_m;
             let goal_reached = path.len() == 1;
             let visible = map.visible(here, w.cell, position, c.blind_radius_m);
-            let approachable = map
-                .alert
-                .approach_is_clear(map.gtm, position, w.at, c.reached_m);
+            let approachable =
+                map.alert
+                    .approach_is_clear(map.gtm, map.chamfer, position, w.at, c.reached_m);
             if moved < c.update_motion_m
                 && turned < c.update_rotation_rad
                 && !near
@@ -368,7 +368,7 @@ impl WaypointSelector {
             fallback.get_or_insert(cell);
             if map
                 .alert
-                .approach_is_clear(map.gtm, user, centre(cell), c.reached_m)
+                .approach_is_clear(map.gtm, map.chamfer, user, centre(cell), c.reached_m)
             {
                 chosen = Some(cell);
                 break;
@@ -598,13 +598,13 @@ mod tests {
             body_radius_m: 0.0,
             proximity_m: 0.0,
         });
-        assert!(!ALERT.approach_is_clear(&gtm, user, unchecked.at, reached));
+        assert!(!ALERT.approach_is_clear(&gtm, &chamfer, user, unchecked.at, reached));
         // With the alert: another cell around the same D1, whose approach
         // is clear.
         let w = choose(&ALERT);
         assert_eq!(w.d1, unchecked.d1);
         assert_ne!(w.cell, unchecked.cell);
-        assert!(ALERT.approach_is_clear(&gtm, user, w.at, reached));
+        assert!(ALERT.approach_is_clear(&gtm, &chamfer, user, w.at, reached));
         assert!((w.at - gtm.centre(w.d1)).norm() <= WaypointConfig::default().search_radius_m);
         // A kept waypoint whose approach stops being clear (here: the alert
         // grows from nothing to its size; on the way, a new obstacle
