@@ -331,6 +331,9 @@ impl WaypointSelector {
         let centre = |cell: (usize, usize)| map.gtm.centre(cell);
         let (p1, p2) = (centre(d1), centre(d2));
         self.candidates.clear();
+        // The whole disc at once: the first choice allocates, no later one.
+        let side = 2 * r as usize + 1;
+        self.candidates.reserve(side * side);
         for dj in -r..=r {
             for di in -r..=r {
                 if di * di + dj * dj > r * r {
