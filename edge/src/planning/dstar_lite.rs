@@ -271,11 +271,13 @@ impl DStarLite {
                     if s != goal {
                         let via = c.add(n.rhs);
                         let sn = self.nodes.get_mut(s.0, s.1);
+                        // A neighbour whose rhs does not change keeps its
+                        // key, and its entry if it has one: no push.
                         if via < sn.rhs {
                             sn.rhs = via;
+                            self.update_vertex(s);
                         }
                     }
-                    self.update_vertex(s);
                 }
             } else {
                 let g_old = n.g;
@@ -286,6 +288,7 @@ impl DStarLite {
                         continue;
                     }
                     let s = (si as usize, sj as usize);
+                    let mut changed = s == u;
                     if s != goal {
                         let depends = if s == u {
                             true
@@ -296,10 +299,15 @@ impl DStarLite {
                         };
                         if depends {
                             let rhs = self.best_successor(w, s);
-                            self.nodes.get_mut(s.0, s.1).rhs = rhs;
+                            let sn = self.nodes.get_mut(s.0, s.1);
+                            changed |= sn.rhs != rhs;
+                            sn.rhs = rhs;
                         }
                     }
-                    self.update_vertex(s);
+                    // Only a cell whose g or rhs changed needs a new entry.
+                    if changed {
+                        self.update_vertex(s);
+                    }
                 }
             }
         }

@@ -259,7 +259,9 @@ pub struct SimulationReport {
     /// Mapping + planning + cue per frame (odometry excluded), ms.
     pub mapping_planning_cue_ms: Quantiles,
     /// Per-stage medians (the paper's Fig. 8), ms.
-    pub stages_ms: StageMedians,
+    pub stages_ms: StageTimes,
+    /// Per-stage 99th percentiles, ms (which stage makes the slow frames).
+    pub stages_p99_ms: StageTimes,
     /// D* Lite expansions per frame.
     pub planner_expansions: Quantiles,
     /// Changes of cue.
@@ -289,9 +291,9 @@ pub struct SimulationReport {
     pub trace: Vec<TraceFrame>,
 }
 
-/// Per-stage medians, ms.
+/// One figure (a median, a 99th percentile) per stage, ms.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
-pub struct StageMedians {
+pub struct StageTimes {
     /// Odometry.
     pub odometry: f64,
     /// Voxel grid.
@@ -714,15 +716,17 @@ pub fn simulate(
         Guide::Cane => final_distance_m <= 0.5,
     };
     let col = |f: fn(&NavTimes) -> f64| Quantiles::of(&times.iter().map(f).collect::<Vec<_>>());
-    let stages_ms = StageMedians {
-        odometry: col(|t| t.odometry_ms).median,
-        voxel_map: col(|t| t.voxel_map_ms).median,
-        traversability: col(|t| t.traversability_ms).median,
-        global_map: col(|t| t.global_map_ms).median,
-        chamfer: col(|t| t.chamfer_ms).median,
-        planning: col(|t| t.planning_ms).median,
-        guidance: col(|t| t.guidance_ms).median,
+    let stages = |q: fn(Quantiles) -> f64| StageTimes {
+        odometry: q(col(|t| t.odometry_ms)),
+        voxel_map: q(col(|t| t.voxel_map_ms)),
+        traversability: q(col(|t| t.traversability_ms)),
+        global_map: q(col(|t| t.global_map_ms)),
+        chamfer: q(col(|t| t.chamfer_ms)),
+        planning: q(col(|t| t.planning_ms)),
+        guidance: q(col(|t| t.guidance_ms)),
     };
+    let stages_ms = stages(|q| q.median);
+    let stages_p99_ms = stages(|q| q.p99);
     let final_pose_error_m = last_out.map_or(0.0, |o| {
         (o.pose.translation.vector - walker.camera_pose().translation.vector).norm()
     });
@@ -763,6 +767,7 @@ pub fn simulate(
         frame_ms: col(|t| t.total_ms),
         mapping_planning_cue_ms: col(|t| t.mapping_planning_cue_ms),
         stages_ms,
+        stages_p99_ms,
         planner_expansions: Quantiles::of(&expansions),
         cue_changes,
         cue_changes_per_min: if time_s > 0.0 {
