@@ -180,6 +180,8 @@ pub struct Navigator {
     planner: DStarLite,
     planned: bool,
     path: Vec<(usize, usize)>,
+    /// The cost of `path` when it was planned, m.
+    path_cost_m: Option<f64>,
     waypoints: WaypointSelector,
     cues: CueGenerator,
     alert: ProximityAlert,
@@ -222,6 +224,7 @@ impl Navigator {
             planner,
             planned: false,
             path: Vec::with_capacity(1 << 14),
+            path_cost_m: None,
             waypoints: WaypointSelector::new(config.waypoint),
             cues: CueGenerator::new(config.cue),
             alert: config.alert(),
@@ -390,33 +393,46 @@ impl Navigator {
         if self.planned && self.planner.goal() != Some(goal) {
             self.planned = false;
         }
-        if !self.planned {
+        // A new plan is searched to the end (once per goal, standing at the
+        // start); a repair gets a bounded share of each frame while the
+        // last path stays usable (see `reuse_path`).
+        let done = if !self.planned {
             self.planner.reset(start, goal).ok()?;
             self.planned = true;
+            out.expanded = self.planner.compute(&self.weights).ok()?.expanded;
+            true
         } else {
             self.planner.move_start(start).ok()?;
             for &c in self.weights.changed() {
                 self.planner.cell_changed(&self.weights, c);
             }
+            let (stats, done) = self
+                .planner
+                .compute_bounded(&self.weights, PLAN_WORK_PER_FRAME)
+                .ok()?;
+            out.expanded = stats.expanded;
+            done
+        };
+        let weights = &self.weights;
+        if !done && reuse_path(&mut self.path, start, |i, j| weights.is_blocked(i, j)) {
+            out.path_cost_m = self.path_cost_m;
+            out.path_m = Some(path_length_cells(&self.path) * self.gtm.cell_m());
+            return None;
         }
-        let stats = self.planner.compute(&self.weights).ok()?;
-        out.expanded = stats.expanded;
+        if !done {
+            out.expanded += self.planner.compute(&self.weights).ok()?.expanded;
+        }
         match self.planner.path_into(&self.weights, &mut self.path) {
             Some(cost) => {
-                out.path_cost_m = Some(cost.to_f64() * self.gtm.cell_m());
-                let diagonal = self
-                    .path
-                    .windows(2)
-                    .filter(|w| w[0].0 != w[1].0 && w[0].1 != w[1].1)
-                    .count();
-                let straight = self.path.len().saturating_sub(1) - diagonal;
-                out.path_m = Some(
-                    (straight as f64 + diagonal as f64 * std::f64::consts::SQRT_2)
-                        * self.gtm.cell_m(),
-                );
+                self.path_cost_m = Some(cost.to_f64() * self.gtm.cell_m());
+                out.path_cost_m = self.path_cost_m;
+                out.path_m = Some(path_length_cells(&self.path) * self.gtm.cell_m());
                 None
             }
-            None => Some(StopReason::NoPath),
+            None => {
+                self.path_cost_m = None;
+                Some(StopReason::NoPath)
+            }
         }
     }
 
@@ -615,6 +631,56 @@ impl Navigator {
     }
 }
 
+/// Open-list entries a D* Lite repair may take per frame (expanded or
+/// dropped as stale; about 1 us each on this VM): a repair that needs more
+/// carries on over the next frames while the user follows the last path.
+/// The planning stage's 99th percentile was 22 ms on a course trip before.
+pub const PLAN_WORK_PER_FRAME: usize = 3000;
+
+/// How far along the last path the user's cell is looked for, cells.
+pub const REUSE_WINDOW: usize = 40;
+
+/// Makes the last path start at `start` so the user can follow it while a
+/// repair is unfinished: the part already walked is dropped (up to the
+/// user's cell, or the furthest cell next to it, within [`REUSE_WINDOW`]
+/// cells; then the user's cell is put first), and the path ends before its
+/// first cell that is now blocked. `false` when that leaves nothing to
+/// follow (the user left the path, or it is blocked at once): the repair
+/// must then be finished now.
+pub fn reuse_path(
+    path: &mut Vec<(usize, usize)>,
+    start: (usize, usize),
+    blocked: impl Fn(usize, usize) -> bool,
+) -> bool {
+    let near = |c: &(usize, usize)| c.0.abs_diff(start.0) <= 1 && c.1.abs_diff(start.1) <= 1;
+    let window = path.len().min(REUSE_WINDOW);
+    let k = path[..window]
+        .iter()
+        .position(|&c| c == start)
+        .or_else(|| path[..window].iter().rposition(near));
+    let Some(k) = k else {
+        return false;
+    };
+    path.drain(..k);
+    if path[0] != start {
+        path.insert(0, start);
+    }
+    if let Some(b) = path.iter().skip(1).position(|&(i, j)| blocked(i, j)) {
+        path.truncate(b + 1);
+    }
+    path.len() >= 2
+}
+
+/// Length of an 8-connected path, cells (diagonal steps sqrt 2).
+fn path_length_cells(path: &[(usize, usize)]) -> f64 {
+    let diagonal = path
+        .windows(2)
+        .filter(|w| w[0].0 != w[1].0 && w[0].1 != w[1].1)
+        .count();
+    let straight = path.len().saturating_sub(1) - diagonal;
+    straight as f64 + diagonal as f64 * std::f64::consts::SQRT_2
+}
+
 /// How far from a blocked goal the plan may end instead, m: the body radius
 /// and a wall's worth of pose drift (a POI at a door or a counter is reached
 /// when the user stands in front of it).
@@ -729,7 +795,18 @@ mod tests {
             tile
         };
         assert!(nav.merge_shared(&floor(0)) > 0 && nav.merge_shared(&floor(1)) > 0);
-        let known = step(&mut nav).path_cost_m.expect("a plan");
+        // The repair of so many cells takes a few frames' planning budgets
+        // (the last path is followed meanwhile).
+        let first = step(&mut nav);
+        // The repair is more than a frame's budget: meanwhile the last path
+        // (and its cost) is followed.
+        assert!(first.expanded <= PLAN_WORK_PER_FRAME, "{}", first.expanded);
+        assert_eq!(first.path_cost_m, Some(unknown));
+        let mut settle = |nav: &mut Navigator| {
+            let first = step(nav).path_cost_m;
+            (0..60).fold(first, |_, _| step(nav).path_cost_m)
+        };
+        let known = settle(&mut nav).expect("a plan");
         assert!(
             known < 0.6 * unknown,
             "shared floor plans cheaper: {known:.2} vs {unknown:.2} m"
@@ -745,7 +822,7 @@ mod tests {
         }
         nav.merge_shared(&wall);
         assert!(!nav.global_map().is_obstacle(200, 100));
-        let through = step(&mut nav).path_cost_m.expect("not blocked");
+        let through = settle(&mut nav).expect("not blocked");
         assert!(through >= known && through < unknown, "{through:.2}");
     }
 
@@ -883,6 +960,35 @@ mod tests {
             .position(|c| c == Cue::Straight)
             .expect("the turn ends");
         assert!((1..20).contains(&straight), "{straight}");
+    }
+
+    #[test]
+    fn an_unfinished_repair_follows_the_last_path_from_where_the_user_is() {
+        let line: Vec<(usize, usize)> = (10..30).map(|i| (i, 5)).collect();
+        let free = |_: usize, _: usize| false;
+        // The user walked 3 cells on: the walked part goes.
+        let mut path = line.clone();
+        assert!(reuse_path(&mut path, (13, 5), free));
+        assert_eq!(path, line[3..]);
+        // A cell beside the path: put first, before the furthest path cell
+        // next to it.
+        let mut path = line.clone();
+        assert!(reuse_path(&mut path, (15, 6), free));
+        assert_eq!(path[0], (15, 6));
+        assert_eq!(path[1..], line[6..]);
+        // A cell now blocked ends the path before it.
+        let mut path = line.clone();
+        assert!(reuse_path(&mut path, (10, 5), |i, _| i == 20));
+        assert_eq!(path, line[..10]);
+        // Blocked right ahead, or the user off the path: nothing to follow.
+        let mut path = line.clone();
+        assert!(!reuse_path(&mut path, (10, 5), |i, _| i == 11));
+        let mut path = line.clone();
+        assert!(!reuse_path(&mut path, (15, 8), free));
+        // Far along (beyond the window): not looked for.
+        let long: Vec<(usize, usize)> = (0..100).map(|i| (i, 5)).collect();
+        let mut path = long.clone();
+        assert!(!reuse_path(&mut path, (60, 5), free));
     }
 
     #[test]

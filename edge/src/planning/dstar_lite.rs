@@ -228,9 +228,29 @@ impl DStarLite {
     /// Repairs the search until the start's cost is known (the
     /// ComputeShortestPath of the paper).
     pub fn compute<W: CellWeights>(&mut self, w: &W) -> Result<SearchStats, PlanError> {
+        self.compute_bounded(w, usize::MAX).map(|(stats, _)| stats)
+    }
+
+    /// [`compute`](DStarLite::compute), stopping after `max_work` entries
+    /// taken off the open list (expanded, or dropped as stale); `true` when
+    /// the repair is complete. The search may stop between any two
+    /// entries: every inconsistent cell stays on the open list, so a later
+    /// call (after more cell changes and start moves, or none) carries on
+    /// where this one stopped, and when complete the result is the
+    /// unbounded one's (tested). Until then the start's cost and the path
+    /// are not to be trusted.
+    pub fn compute_bounded<W: CellWeights>(
+        &mut self,
+        w: &W,
+        max_work: usize,
+    ) -> Result<(SearchStats, bool), PlanError> {
         let goal = self.goal.ok_or(PlanError::NoGoal)?;
         self.stats = SearchStats::default();
-        loop {
+        let mut work = 0usize;
+        let done = loop {
+            if work >= max_work {
+                break false;
+            }
             // Drop entries of cells that became consistent.
             let top = loop {
                 match self.open.peek() {
@@ -239,19 +259,21 @@ impl DStarLite {
                         let n = self.node(e.cell);
                         if n.g == n.rhs {
                             self.open.pop();
+                            work += 1;
                         } else {
                             break Some(*e);
                         }
                     }
                 }
             };
-            let Some(top) = top else { break };
+            let Some(top) = top else { break true };
             let s = self.nodes.get(self.start.0, self.start.1);
             let start_key = self.key(self.start);
             if (top.k1, top.k2) >= (start_key.0, start_key.1) && s.rhs <= s.g {
-                break;
+                break true;
             }
             self.open.pop();
+            work += 1;
             let u = self.cell(top.cell);
             let k_new = self.key(u);
             if (top.k1, top.k2) < k_new {
@@ -310,9 +332,9 @@ impl DStarLite {
                     }
                 }
             }
-        }
+        };
         self.compact();
-        Ok(self.stats)
+        Ok((self.stats, done))
     }
 
     /// Drops stale open-list entries once they outnumber the live ones:
@@ -682,6 +704,68 @@ mod tests {
                 let mut path = Vec::new();
                 let c = d.path_into(&w, &mut path).unwrap_or(Cost::INFINITY);
                 prop_assert_eq!(c, reference);
+            }
+        }
+
+        #[test]
+        fn a_repair_stopped_and_carried_on_agrees_with_dijkstra(
+            seed in any::<u64>(),
+            budget in 1usize..40,
+        ) {
+            // The navigator's way: each frame the start moves and cells
+            // change, and the repair gets at most `budget` work; once it
+            // completes, the cost is the true one.
+            let (width, height) = (24usize, 18usize);
+            let mut s = seed | 1;
+            let mut next = move || {
+                s ^= s << 13; s ^= s >> 7; s ^= s << 17; s
+            };
+            let mut w = DenseWeights::filled(width, height, 1);
+            for k in 0..w.cells.len() {
+                let r = next() % 100;
+                w.cells[k] = if r < 25 { 0 } else if r < 40 { 3 } else { 1 };
+            }
+            let mut start = ((next() % width as u64) as usize, (next() % height as u64) as usize);
+            let goal = ((next() % width as u64) as usize, (next() % height as u64) as usize);
+            w.set(start.0, start.1, 1);
+            w.set(goal.0, goal.1, 1);
+            let mut d = DStarLite::new(width, height);
+            d.reset(start, goal).expect("inside");
+            d.compute(&w).expect("goal");
+            let mut stopped = 0;
+            for _ in 0..8 {
+                // A step to a random free neighbour.
+                let (di, dj) = NEIGHBOURS[(next() % 8) as usize];
+                let (i, j) = (start.0 as i64 + di, start.1 as i64 + dj);
+                if i >= 0 && j >= 0 && (i as usize) < width && (j as usize) < height
+                    && w.weight(i as usize, j as usize) > 0 && (i as usize, j as usize) != goal
+                {
+                    start = (i as usize, j as usize);
+                    d.move_start(start).expect("inside");
+                }
+                for _ in 0..(next() % 12 + 1) {
+                    let c = ((next() % width as u64) as usize, (next() % height as u64) as usize);
+                    if c == start || c == goal {
+                        continue;
+                    }
+                    w.set(c.0, c.1, [0, 1, 4][(next() % 3) as usize]);
+                    d.cell_changed(&w, c);
+                }
+                let (_, done) = d.compute_bounded(&w, budget).expect("goal");
+                stopped += usize::from(!done);
+            }
+            let mut rounds = 0;
+            while !d.compute_bounded(&w, budget).expect("goal").1 {
+                rounds += 1;
+                prop_assert!(rounds < 100_000, "the repair ends");
+            }
+            let reference = dijkstra_cost(&w, start, goal);
+            prop_assert_eq!(d.start_cost(), reference);
+            let mut path = Vec::new();
+            prop_assert_eq!(d.path_into(&w, &mut path).unwrap_or(Cost::INFINITY), reference);
+            // The budget did bite on some runs (a budget of 1 always does).
+            if budget == 1 {
+                prop_assert!(stopped > 0);
             }
         }
     }
