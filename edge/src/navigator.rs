@@ -60,6 +60,14 @@ pub struct NavigatorConfig {
     /// and scan (half the walker's 2 s sweep), and the vest does not
     /// flicker between the alert and a turn.
     pub alert_hold_s: f64,
+    /// At most this much D* Lite repair work per frame (open-list entries;
+    /// the user follows the last path meanwhile), or `None`: every repair
+    /// runs to the end. `None` by default: bounded at
+    /// [`PLAN_WORK_PER_FRAME`], the course's closed loop got worse (seed 1,
+    /// 10 pairs, estimated pose: 4 of 10 arrived, 50 collisions, against 7
+    /// and 29 unbounded), though the planning stage's 99th percentile fell
+    /// from 15 to 5 ms.
+    pub plan_work_per_frame: Option<usize>,
 }
 
 impl NavigatorConfig {
@@ -86,6 +94,7 @@ impl Default for NavigatorConfig {
             proximity_m: 0.3,
             footprint: true,
             alert_hold_s: 1.0,
+            plan_work_per_frame: None,
         }
     }
 }
@@ -394,8 +403,8 @@ impl Navigator {
             self.planned = false;
         }
         // A new plan is searched to the end (once per goal, standing at the
-        // start); a repair gets a bounded share of each frame while the
-        // last path stays usable (see `reuse_path`).
+        // start); a repair, if so configured, gets a bounded share of each
+        // frame while the last path stays usable (see `reuse_path`).
         let done = if !self.planned {
             self.planner.reset(start, goal).ok()?;
             self.planned = true;
@@ -406,10 +415,8 @@ impl Navigator {
             for &c in self.weights.changed() {
                 self.planner.cell_changed(&self.weights, c);
             }
-            let (stats, done) = self
-                .planner
-                .compute_bounded(&self.weights, PLAN_WORK_PER_FRAME)
-                .ok()?;
+            let budget = self.config.plan_work_per_frame.unwrap_or(usize::MAX);
+            let (stats, done) = self.planner.compute_bounded(&self.weights, budget).ok()?;
             out.expanded = stats.expanded;
             done
         };
@@ -631,10 +638,10 @@ impl Navigator {
     }
 }
 
-/// Open-list entries a D* Lite repair may take per frame (expanded or
-/// dropped as stale; about 1 us each on this VM): a repair that needs more
-/// carries on over the next frames while the user follows the last path.
-/// The planning stage's 99th percentile was 22 ms on a course trip before.
+/// A budget for [`NavigatorConfig::plan_work_per_frame`]: open-list entries
+/// a D* Lite repair may take per frame (expanded or dropped as stale; about
+/// 1 us each on this VM); a repair that needs more carries on over the next
+/// frames while the user follows the last path.
 pub const PLAN_WORK_PER_FRAME: usize = 3000;
 
 /// How far along the last path the user's cell is looked for, cells.
@@ -772,6 +779,7 @@ mod tests {
     fn shared_floor_makes_plans_cheaper_and_a_shared_wall_blocks_nothing() {
         use wayfinder_api::map_tiles::{TILE_CELLS, Tile, TileId};
         let (mut nav, k, pose) = navigator();
+        nav.config.plan_work_per_frame = Some(PLAN_WORK_PER_FRAME);
         let (rgb, depth) = blank(&k);
         nav.set_goal(Vector2::new(15.0, 5.0));
         let mut t = 0.0;
