@@ -657,6 +657,54 @@ mod tests {
         assert_eq!(d.start_cost(), dijkstra_cost(&w, start, goal));
     }
 
+    /// A random 25 % blocked grid with cells of weight 1 and 3, a start and
+    /// a goal, planned from scratch; and the random source, to go on with.
+    #[allow(clippy::type_complexity)]
+    fn random_problem(
+        seed: u64,
+        width: usize,
+        height: usize,
+    ) -> (
+        impl FnMut() -> u64,
+        DenseWeights,
+        (usize, usize),
+        (usize, usize),
+        DStarLite,
+    ) {
+        let mut s = seed | 1;
+        let mut next = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s
+        };
+        let mut w = DenseWeights::filled(width, height, 1);
+        for k in 0..w.cells.len() {
+            let r = next() % 100;
+            w.cells[k] = if r < 25 {
+                0
+            } else if r < 40 {
+                3
+            } else {
+                1
+            };
+        }
+        let start = (
+            (next() % width as u64) as usize,
+            (next() % height as u64) as usize,
+        );
+        let goal = (
+            (next() % width as u64) as usize,
+            (next() % height as u64) as usize,
+        );
+        w.set(start.0, start.1, 1);
+        w.set(goal.0, goal.1, 1);
+        let mut d = DStarLite::new(width, height);
+        d.reset(start, goal).expect("inside");
+        d.compute(&w).expect("goal");
+        (next, w, start, goal, d)
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
         #[test]
@@ -665,22 +713,7 @@ mod tests {
             rounds in 1usize..6,
         ) {
             let (width, height) = (24usize, 18usize);
-            let mut s = seed | 1;
-            let mut next = move || {
-                s ^= s << 13; s ^= s >> 7; s ^= s << 17; s
-            };
-            let mut w = DenseWeights::filled(width, height, 1);
-            for k in 0..w.cells.len() {
-                let r = next() % 100;
-                w.cells[k] = if r < 25 { 0 } else if r < 40 { 3 } else { 1 };
-            }
-            let mut start = ((next() % width as u64) as usize, (next() % height as u64) as usize);
-            let goal = ((next() % width as u64) as usize, (next() % height as u64) as usize);
-            w.set(start.0, start.1, 1);
-            w.set(goal.0, goal.1, 1);
-            let mut d = DStarLite::new(width, height);
-            d.reset(start, goal).expect("inside");
-            d.compute(&w).expect("goal");
+            let (mut next, mut w, mut start, goal, mut d) = random_problem(seed, width, height);
             prop_assert_eq!(d.start_cost(), dijkstra_cost(&w, start, goal));
             for _ in 0..rounds {
                 // Walk one step along the path, if there is one.
@@ -716,22 +749,7 @@ mod tests {
             // change, and the repair gets at most `budget` work; once it
             // completes, the cost is the true one.
             let (width, height) = (24usize, 18usize);
-            let mut s = seed | 1;
-            let mut next = move || {
-                s ^= s << 13; s ^= s >> 7; s ^= s << 17; s
-            };
-            let mut w = DenseWeights::filled(width, height, 1);
-            for k in 0..w.cells.len() {
-                let r = next() % 100;
-                w.cells[k] = if r < 25 { 0 } else if r < 40 { 3 } else { 1 };
-            }
-            let mut start = ((next() % width as u64) as usize, (next() % height as u64) as usize);
-            let goal = ((next() % width as u64) as usize, (next() % height as u64) as usize);
-            w.set(start.0, start.1, 1);
-            w.set(goal.0, goal.1, 1);
-            let mut d = DStarLite::new(width, height);
-            d.reset(start, goal).expect("inside");
-            d.compute(&w).expect("goal");
+            let (mut next, mut w, mut start, goal, mut d) = random_problem(seed, width, height);
             let mut stopped = 0;
             for _ in 0..8 {
                 // A step to a random free neighbour.
