@@ -716,14 +716,32 @@ pub fn simulate(
         Guide::Cane => final_distance_m <= 0.5,
     };
     let col = |f: fn(&NavTimes) -> f64| Quantiles::of(&times.iter().map(f).collect::<Vec<_>>());
-    let stages = |q: fn(Quantiles) -> f64| StageTimes {
-        odometry: q(col(|t| t.odometry_ms)),
-        voxel_map: q(col(|t| t.voxel_map_ms)),
-        traversability: q(col(|t| t.traversability_ms)),
-        global_map: q(col(|t| t.global_map_ms)),
-        chamfer: q(col(|t| t.chamfer_ms)),
-        planning: q(col(|t| t.planning_ms)),
-        guidance: q(col(|t| t.guidance_ms)),
+    // Each stage's times sorted once, for both figures.
+    let [
+        odometry,
+        voxel_map,
+        traversability,
+        global_map,
+        chamfer,
+        planning,
+        guidance,
+    ] = [
+        col(|t| t.odometry_ms),
+        col(|t| t.voxel_map_ms),
+        col(|t| t.traversability_ms),
+        col(|t| t.global_map_ms),
+        col(|t| t.chamfer_ms),
+        col(|t| t.planning_ms),
+        col(|t| t.guidance_ms),
+    ];
+    let stages = |q: fn(&Quantiles) -> f64| StageTimes {
+        odometry: q(&odometry),
+        voxel_map: q(&voxel_map),
+        traversability: q(&traversability),
+        global_map: q(&global_map),
+        chamfer: q(&chamfer),
+        planning: q(&planning),
+        guidance: q(&guidance),
     };
     let stages_ms = stages(|q| q.median);
     let stages_p99_ms = stages(|q| q.p99);
