@@ -301,13 +301,16 @@ fn killing_and_restarting_the_router_loses_no_delta() {
         "A notices the router is gone"
     );
     // Mapping goes on: four batches, of which at most two become updates
-    // (one in flight, one queued); the rest sums in A's map.
+    // (one in flight, one queued); the rest sums, in A's map or in the
+    // queued update. Which, depends on when the uploader task takes the
+    // first one off the queue (a CI run saw batches 3-5 in one update).
     for k in 2..=5 {
         batch(&mut map_a, &mut a, k);
     }
+    let offline_updates = a.report().updates - 1;
     assert!(
-        (1..=2).contains(&a.outstanding()) && map_a.has_pending(),
-        "outstanding {}, pending {}: {:?}",
+        (1..=2).contains(&a.outstanding()) && (1..=2).contains(&offline_updates),
+        "outstanding {}, updates while offline {offline_updates}, pending {}: {:?}",
         a.outstanding(),
         map_a.has_pending(),
         a.report()
