@@ -22,12 +22,22 @@
 //! not from the pose's z alone. The odometry's small tilt errors (a degree
 //! of pitch is 7 cm of height at 4 m) would otherwise turn distant floor
 //! into obstacles or drop-offs. Points within `floor_search_m` of z = 0 are
-//! fitted with a plane `z = a dx + b dy + c` (least squares, then again on
-//! the points within 8 cm, then 3 cm, of the previous fit, so that the foot
-//! of a wall does not tilt it; dx, dy from the camera), and
+//! fitted with a plane `z = a dx + b dy + c` (dx, dy from the camera), and
 //! when enough floor is seen and the fit is plausible (tilt under 5
 //! degrees, offset under 15 cm) every point's height is taken relative to
 //! it. Otherwise the last good correction is kept.
+//!
+//! The fit is RANSAC (planes through three candidates, each plausible one
+//! scored by the candidates within 3 cm of it), then least squares on the
+//! best one's inliers, twice. Its inliers must spread at least
+//! [`FLOOR_MIN_SPREAD_M`] across their narrowest direction, or the tilt
+//! across it is a guess. Measured reason: a plain least-squares fit
+//! narrowed from 25 cm to 3 cm took in the feet of walls, chairs and the
+//! water fountain within 25 cm of the floor, and on 455 of 3267 frames of a
+//! mobility course walk *with the true pose* settled 3-5 degrees off the
+//! true floor (10 cm low at the start). Floor 3-4 m away then rose above
+//! the step tolerance: 1.56 % of the free cells became obstacles, which
+//! closed a corridor and left no path (with the fit off: 0.00 %).
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
@@ -35,6 +45,28 @@ use crate::camera::Intrinsics;
 
 /// Points used by the floor fit: one in this many.
 const FLOOR_FIT_STRIDE: usize = 4;
+
+/// RANSAC hypotheses of the floor fit.
+const FLOOR_HYPOTHESES: usize = 64;
+
+/// Candidates each floor hypothesis is scored on, at most (an even
+/// subsample of them).
+const FLOOR_SCORED: usize = 300;
+
+/// A floor inlier lies this close to the plane, m.
+const FLOOR_INLIER_M: f64 = 0.03;
+
+/// Largest plausible floor tilt, rad (the odometry's tilt errors are a
+/// degree or two).
+const FLOOR_MAX_TILT_RAD: f64 = 5.0 * std::f64::consts::PI / 180.0;
+
+/// Largest plausible floor offset at the camera, m.
+const FLOOR_MAX_OFFSET_M: f64 = 0.15;
+
+/// Floor inliers spread at least this much (standard deviation, m) across
+/// their narrowest direction, or the fit is not trusted: a strip of floor
+/// seen past a doorway does not tell the tilt across it.
+pub const FLOOR_MIN_SPREAD_M: f64 = 0.2;
 
 /// LVGM settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -103,6 +135,8 @@ pub struct VoxelMap {
     counts: Vec<u8>,
     /// This frame's points in the world (before the floor correction).
     world_points: Vec<[f32; 3]>,
+    /// This frame's floor candidates `[dx, dy, z]` (dx, dy from the camera).
+    floor_candidates: Vec<[f64; 3]>,
     /// Floor plane `z = a dx + b dy + c` relative to the camera's x, y.
     floor: [f64; 3],
     floor_fitted: bool,
@@ -140,6 +174,7 @@ impl VoxelMap {
             layers,
             counts: vec![0; side * side * layers],
             world_points: Vec::with_capacity(sample_pixels.len()),
+            floor_candidates: Vec::with_capacity(sample_pixels.len() / FLOOR_FIT_STRIDE + 1),
             floor: [0.0; 3],
             floor_fitted: false,
             touched: Vec::with_capacity(side * side),
@@ -276,34 +311,90 @@ impl VoxelMap {
     /// Fits the floor plane to this frame's points near z = 0 (module docs).
     fn fit_floor(&mut self, cx: f64, cy: f64) {
         self.floor_fitted = false;
-        let mut plane = [0.0f64, 0.0, 0.0];
-        for band in [self.config.floor_search_m, 0.08, 0.03] {
-            let [a, b, c] = plane;
+        let band = self.config.floor_search_m;
+        self.floor_candidates.clear();
+        // Every 4th point: the floor is a plane with thousands of points.
+        for &[x, y, z] in self.world_points.iter().step_by(FLOOR_FIT_STRIDE) {
+            if (z as f64).abs() <= band {
+                self.floor_candidates
+                    .push([x as f64 - cx, y as f64 - cy, z as f64]);
+            }
+        }
+        let points = &self.floor_candidates;
+        if points.len() < self.config.min_floor_points.max(3) {
+            return;
+        }
+        let residual = |[a, b, c]: [f64; 3], p: &[f64; 3]| p[2] - (a * p[0] + b * p[1] + c);
+        let plausible = |[a, b, c]: [f64; 3]| {
+            (a * a + b * b).sqrt().atan() < FLOOR_MAX_TILT_RAD && c.abs() < FLOOR_MAX_OFFSET_M
+        };
+        // A fixed-seed xorshift: the same frame gives the same fit.
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut pick = |n: usize| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % n as u64) as usize
+        };
+        let stride = points.len().div_ceil(FLOOR_SCORED);
+        let mut best: Option<([f64; 3], usize)> = None;
+        for _ in 0..FLOOR_HYPOTHESES {
+            let n = points.len();
+            let Some(plane) = plane_through(&points[pick(n)], &points[pick(n)], &points[pick(n)])
+            else {
+                continue;
+            };
+            if !plausible(plane) {
+                continue;
+            }
+            let score = points
+                .iter()
+                .step_by(stride)
+                .filter(|p| residual(plane, p).abs() < FLOOR_INLIER_M)
+                .count();
+            if best.is_none_or(|(_, s)| score > s) {
+                best = Some((plane, score));
+            }
+        }
+        let Some((mut plane, _)) = best else {
+            return;
+        };
+        let mut spread_ok = false;
+        for _ in 0..2 {
             let mut ata = nalgebra::Matrix3::<f64>::zeros();
             let mut atb = Vector3::<f64>::zeros();
             let mut n = 0usize;
-            // Every 4th point: the floor is a plane with thousands of points.
-            for &[x, y, z] in self.world_points.iter().step_by(FLOOR_FIT_STRIDE) {
-                let (dx, dy) = (x as f64 - cx, y as f64 - cy);
-                let residual = z as f64 - (a * dx + b * dy + c);
-                if residual.abs() > band {
+            for p in points {
+                if residual(plane, p).abs() >= FLOOR_INLIER_M {
                     continue;
                 }
-                let row = Vector3::new(dx, dy, 1.0);
+                let row = Vector3::new(p[0], p[1], 1.0);
                 ata += row * row.transpose();
-                atb += row * z as f64;
+                atb += row * p[2];
                 n += 1;
             }
             if n < self.config.min_floor_points {
                 return;
             }
+            // The inliers' spread over the floor, from the sums above.
+            let (m, mx, my) = (n as f64, ata[(0, 2)] / n as f64, ata[(1, 2)] / n as f64);
+            let (sxx, syy, sxy) = (
+                ata[(0, 0)] / m - mx * mx,
+                ata[(1, 1)] / m - my * my,
+                ata[(0, 1)] / m - mx * my,
+            );
+            let half_trace = 0.5 * (sxx + syy);
+            let minor = half_trace
+                - (half_trace * half_trace - (sxx * syy - sxy * sxy))
+                    .max(0.0)
+                    .sqrt();
+            spread_ok = minor >= FLOOR_MIN_SPREAD_M * FLOOR_MIN_SPREAD_M;
             let Some(sol) = ata.lu().solve(&atb) else {
                 return;
             };
             plane = [sol.x, sol.y, sol.z];
         }
-        let tilt = (plane[0] * plane[0] + plane[1] * plane[1]).sqrt().atan();
-        if tilt < 5f64.to_radians() && plane[2].abs() < 0.15 {
+        if spread_ok && plausible(plane) {
             self.floor = plane;
             self.floor_fitted = true;
         }
@@ -362,6 +453,22 @@ impl VoxelMap {
             VoxelState::Unknown
         }
     }
+}
+
+/// The plane `z = a dx + b dy + c` through three points `[dx, dy, z]`, or
+/// None when they nearly lie on one line over the floor.
+fn plane_through(p: &[f64; 3], q: &[f64; 3], r: &[f64; 3]) -> Option<[f64; 3]> {
+    let (ux, uy, uz) = (q[0] - p[0], q[1] - p[1], q[2] - p[2]);
+    let (vx, vy, vz) = (r[0] - p[0], r[1] - p[1], r[2] - p[2]);
+    // Twice the triangle's area over the floor: at least 0.05 m^2 of
+    // triangle, so that millimetres of depth noise tilt it little.
+    let det = ux * vy - uy * vx;
+    if det.abs() < 0.1 {
+        return None;
+    }
+    let a = (uz * vy - uy * vz) / det;
+    let b = (ux * vz - uz * vx) / det;
+    Some([a, b, p[2] - a * p[0] - b * p[1]])
 }
 
 #[cfg(test)]
@@ -480,5 +587,87 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Views of the mobility course where the old least-squares floor fit
+    /// settled degrees off the floor with the true pose (the walk's first
+    /// frame beside the water fountain, 3.1 degrees and 10 cm low; and one
+    /// 0.4 m further on), rendered with sensor noise: the first is fitted to
+    /// the true floor z = 0, and after each the plane in use (fitted, or the
+    /// last one kept) is the true floor.
+    #[test]
+    fn the_floor_fit_is_not_tilted_by_the_feet_of_walls_and_furniture() {
+        use crate::sim::render::{RenderSettings, Renderer, RgbdFrame};
+        use crate::sim::scene::LevelScene;
+        use nalgebra::{Quaternion, Translation3, UnitQuaternion};
+        let building =
+            wayfinder_api::building::Building::from_json(wayfinder_api::samples::MOBILITY_COURSE)
+                .expect("sample");
+        let level = LevelScene::new(&building.levels[0]);
+        let k = Intrinsics::simulated_fr1();
+        let mut renderer = Renderer::new(&level, k);
+        let mut frame = RgbdFrame::new(&k);
+        let mut map = VoxelMap::new(VoxelConfig::default(), k);
+        let views = [
+            (
+                [12.1, 7.45, 1.6],
+                [0.543971, -0.708917, -0.356156, 0.273288],
+            ),
+            (
+                [11.7528, 7.4209, 1.5973],
+                [-0.238910, 0.311353, 0.729704, -0.559922],
+            ),
+        ];
+        for (n, (t, q)) in views.into_iter().enumerate() {
+            let pose = Isometry3::from_parts(
+                Translation3::new(t[0], t[1], t[2]),
+                UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3])),
+            );
+            renderer.render_into(
+                &pose,
+                &RenderSettings {
+                    seed: 1,
+                    frame: n as u64,
+                    noisy: true,
+                },
+                &mut frame,
+            );
+            map.step(&frame.depth, 5000.0, &pose);
+            let ([a, b, c], fitted) = map.floor();
+            assert!(fitted || n > 0, "view {n}: a floor is fitted");
+            let tilt = (a * a + b * b).sqrt().atan().to_degrees();
+            assert!(
+                tilt < 0.3 && c.abs() < 0.01,
+                "view {n}: the floor in use is off by {tilt:.2} degrees and {c:.3} m"
+            );
+        }
+    }
+
+    /// A strip of floor (seen past a doorway) does not tell the tilt across
+    /// it: no fit, the last correction stays.
+    #[test]
+    fn a_narrow_strip_of_floor_is_not_trusted_for_the_tilt() {
+        let k = Intrinsics::simulated_fr1();
+        let pose = world_from_camera(Vector3::new(0.0, 0.0, 1.6), 0.0, 30f64.to_radians(), 0.0);
+        let mut depth = floor_and_wall(&k, &pose);
+        // Keep only the floor where |y| < 0.15 m (a 30 cm strip ahead; the
+        // wall's foot, across the strip's end, would tell the tilt across).
+        for v in 0..k.height {
+            for u in 0..k.width {
+                let (x, y) = k.undistort_pixel(u as f64, v as f64);
+                let d = &mut depth[(v * k.width + u) as usize];
+                let z = *d as f64 / 5000.0;
+                let p = pose * nalgebra::Point3::new(x * z, y * z, z);
+                if p.z > 0.05 || p.y.abs() > 0.15 {
+                    *d = 0;
+                }
+            }
+        }
+        let mut map = VoxelMap::new(VoxelConfig::default(), k);
+        map.step(&depth, 5000.0, &pose);
+        assert!(!map.floor().1, "a 30 cm strip gives no floor fit");
+        // The full view does.
+        map.step(&floor_and_wall(&k, &pose), 5000.0, &pose);
+        assert!(map.floor().1);
     }
 }
