@@ -9,7 +9,13 @@
 //! 4. RANSAC plane fit with least-squares refinement: the ground plane
 //!    `n . p + d = 0`; `R0` maps its normal to up, `|d|` is the camera height.
 //! 5. Yaw from the tilt-compensated magnetometer relative to the building's
-//!    north (`north_deg`).
+//!    north (`north_deg`), then, *added*, snapped to the building's axes
+//!    when the walls in view run within [`InitConfig::axis_snap_rad`] of
+//!    them (floor plans are drawn with their main walls along x and y;
+//!    indoor magnetometer headings are off by degrees). Measured reason: at
+//!    the office's Room 101C the magnetometer's heading was 2.0 degrees off,
+//!    the odometry kept the error, and 25 m on the estimate was 0.85 m to
+//!    the side: the walk mapped doubled walls and never arrived.
 //! 6. Position: above the POI where the user says they are.
 //!
 //! It fails with a reason ([`InitError`]) rather than guessing; the caller
@@ -44,6 +50,12 @@ pub struct InitConfig {
     pub height_range_m: (f64, f64),
     /// Pixel step of the normal grid.
     pub step_px: usize,
+    /// Snap the heading to the building's axes (module docs): when the
+    /// dominant direction of the walls in view, in the building frame, is
+    /// within this angle of an axis, the heading is turned to put it on
+    /// the axis. `None`: the magnetometer's heading as is (a building whose
+    /// walls do not run along its plan's axes).
+    pub axis_snap_rad: Option<f64>,
 }
 
 impl Default for InitConfig {
@@ -57,6 +69,7 @@ impl Default for InitConfig {
             max_floor_gravity_rad: 6f64.to_radians(),
             height_range_m: (0.8, 2.3),
             step_px: 4,
+            axis_snap_rad: Some(5f64.to_radians()),
         }
     }
 }
@@ -132,6 +145,9 @@ pub struct Initialisation {
     pub floor_inliers: usize,
     /// Angle between the floor normal and the accelerometer's up, rad.
     pub floor_gravity_angle_rad: f64,
+    /// The turn the axis snap gave the magnetometer's heading, rad
+    /// (counter-clockwise), if it did.
+    pub axis_snap_rad: Option<f64>,
 }
 
 /// Averages 3-vectors (IMU samples).
@@ -189,7 +205,21 @@ pub fn initialise(
     // Yaw: in the level frame the field points at (north angle - heading).
     let m = level_from_camera * mag;
     let north = north_in_building(input.north_deg);
-    let yaw = wrap_angle(north.y.atan2(north.x) - m.y.atan2(m.x));
+    let mut yaw = wrap_angle(north.y.atan2(north.x) - m.y.atan2(m.x));
+    let snap = config.axis_snap_rad.and_then(|limit| {
+        let camera_to_building =
+            Rotation3::from_axis_angle(&Vector3::z_axis(), yaw) * level_from_camera;
+        let walls = wall_normals(k, input.depth, input.depth_scale, &normal)
+            .into_iter()
+            .map(|n| {
+                let w = camera_to_building * n;
+                w.y.atan2(w.x)
+            });
+        axis_offset(walls, limit).map(|offset| -offset)
+    });
+    if let Some(turn) = snap {
+        yaw = wrap_angle(yaw + turn);
+    }
     let rotation = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw) * level_from_camera;
     Ok(Initialisation {
         world_from_camera: Isometry3::from_parts(
@@ -200,20 +230,55 @@ pub fn initialise(
         floor_normal_in_camera: normal,
         floor_inliers: inliers,
         floor_gravity_angle_rad: angle,
+        axis_snap_rad: snap,
     })
 }
 
-/// Points (camera frame) on a grid whose local normal is within the
-/// tolerance of `up` and which lie at least 0.5 m below the camera.
-fn floor_candidates(
-    config: &InitConfig,
+/// Normals of vertical surfaces counted by [`axis_offset`], at least.
+pub const MIN_WALL_NORMALS: usize = 100;
+
+/// Smallest mean resultant length of the wall normals' bearings taken
+/// four times (1 when all walls run along two perpendicular directions, 0
+/// when the normals point every way): below it, no direction dominates.
+pub const MIN_WALL_RESULTANT: f64 = 0.25;
+
+/// Pixel step of the wall normals' grid: three times the floor's, as the
+/// walls are further away (depth noise at 3.5 m is 2.6 cm, Nguyen et al.).
+const WALL_STEP_PX: usize = 12;
+
+/// The dominant wall direction's offset from the nearest building axis,
+/// rad, from the bearings of wall normals (building frame, rad): the mean
+/// of the bearings taken four times (walls along x and along y count
+/// alike), divided by four. None with fewer than [`MIN_WALL_NORMALS`]
+/// normals, a resultant under [`MIN_WALL_RESULTANT`], or an offset beyond
+/// `limit`.
+pub fn axis_offset(bearings: impl IntoIterator<Item = f64>, limit: f64) -> Option<f64> {
+    let (mut c, mut s, mut n) = (0.0f64, 0.0f64, 0usize);
+    for b in bearings {
+        c += (4.0 * b).cos();
+        s += (4.0 * b).sin();
+        n += 1;
+    }
+    if n < MIN_WALL_NORMALS || c.hypot(s) / (n as f64) < MIN_WALL_RESULTANT {
+        return None;
+    }
+    let offset = s.atan2(c) / 4.0;
+    (offset.abs() <= limit).then_some(offset)
+}
+
+/// Calls `each(point, normal)` for the points (camera frame) of a grid of
+/// every `step_px`-th pixel whose four neighbours have depth, with the
+/// normal of the averaged gradients across the window (the integral-image
+/// normal of a (2 step + 1)-pixel neighbourhood), turned toward the camera.
+fn grid_normals(
+    step_px: usize,
     k: &Intrinsics,
     depth: &[u16],
     depth_scale: f64,
-    up: &Vector3<f64>,
-) -> Vec<Vector3<f64>> {
+    mut each: impl FnMut(Vector3<f64>, Vector3<f64>),
+) {
     let (w, h) = (k.width as usize, k.height as usize);
-    let s = config.step_px;
+    let s = step_px.max(1);
     let point = |x: usize, y: usize| -> Option<Vector3<f64>> {
         let d = depth[y * w + x];
         (d != 0).then(|| {
@@ -222,8 +287,6 @@ fn floor_candidates(
             Vector3::new(xn * z, yn * z, z)
         })
     };
-    let cos_tol = config.normal_tolerance_rad.cos();
-    let mut out = Vec::new();
     for y in (s..h - s).step_by(s) {
         for x in (s..w - s).step_by(s) {
             let (Some(p), Some(l), Some(r), Some(t), Some(b)) = (
@@ -235,18 +298,49 @@ fn floor_candidates(
             ) else {
                 continue;
             };
-            // Averaged gradients across the window: the integral-image
-            // normal of a (2s+1)-pixel neighbourhood.
             let Some(n) = (r - l).cross(&(b - t)).try_normalize(1e-12) else {
                 continue;
             };
             // Orient toward the camera (the camera is at the origin).
-            let n = if n.dot(&p) > 0.0 { -n } else { n };
-            if n.dot(up) >= cos_tol && p.dot(up) < -0.5 {
-                out.push(p);
-            }
+            each(p, if n.dot(&p) > 0.0 { -n } else { n });
         }
     }
+}
+
+/// Points (camera frame) whose local normal is within the tolerance of
+/// `up` and which lie at least 0.5 m below the camera.
+fn floor_candidates(
+    config: &InitConfig,
+    k: &Intrinsics,
+    depth: &[u16],
+    depth_scale: f64,
+    up: &Vector3<f64>,
+) -> Vec<Vector3<f64>> {
+    let cos_tol = config.normal_tolerance_rad.cos();
+    let mut out = Vec::new();
+    grid_normals(config.step_px, k, depth, depth_scale, |p, n| {
+        if n.dot(up) >= cos_tol && p.dot(up) < -0.5 {
+            out.push(p);
+        }
+    });
+    out
+}
+
+/// Normals (camera frame) of vertical surfaces within 4 m: within 10
+/// degrees of horizontal, given the floor normal `up`.
+fn wall_normals(
+    k: &Intrinsics,
+    depth: &[u16],
+    depth_scale: f64,
+    up: &Vector3<f64>,
+) -> Vec<Vector3<f64>> {
+    let sin_tol = 10f64.to_radians().sin();
+    let mut out = Vec::new();
+    grid_normals(WALL_STEP_PX, k, depth, depth_scale, |p, n| {
+        if n.dot(up).abs() < sin_tol && p.norm() < 4.0 {
+            out.push(n);
+        }
+    });
     out
 }
 
@@ -467,5 +561,82 @@ mod tests {
         );
         // The retry path: the same frame with consistent readings succeeds.
         assert!(initialise(&cfg, &k, &input(&depth, Some(acc), Some(mag), north)).is_ok());
+    }
+
+    /// The heading error of an initialisation against the truth, degrees.
+    fn heading_error_deg(init: &Initialisation, truth: &Isometry3<f64>) -> f64 {
+        let fwd_truth = truth.rotation * Vector3::z();
+        let fwd = init.world_from_camera.rotation * Vector3::z();
+        wrap_angle(fwd.y.atan2(fwd.x) - fwd_truth.y.atan2(fwd_truth.x)).to_degrees()
+    }
+
+    /// A magnetometer heading 3 degrees off (an indoor disturbance) is
+    /// corrected by the hall's walls 3 m ahead, which run along the
+    /// building's axes;
+    /// 8 degrees off is beyond the snap's 5 and stays as the magnetometer
+    /// says; and without the snap, 3 degrees stay 3.
+    #[test]
+    fn the_walls_in_view_correct_a_magnetometer_heading_within_the_snap() {
+        let (level, north) = hall();
+        let k = Intrinsics::simulated_fr1();
+        let truth = world_from_camera(
+            Vector3::new(17.0, 9.5, 1.6),
+            35f64.to_radians(),
+            15f64.to_radians(),
+            2f64.to_radians(),
+        );
+        let (depth, acc, mag) = observe(&level, north, &truth);
+        let up = nalgebra::Unit::new_normalize(acc);
+        let disturbed = |deg: f64| Rotation3::from_axis_angle(&up, deg.to_radians()) * mag;
+        let off = |deg: f64, cfg: &InitConfig| {
+            let init = initialise(
+                cfg,
+                &k,
+                &input(&depth, Some(acc), Some(disturbed(deg)), north),
+            )
+            .expect("initialises");
+            (heading_error_deg(&init, &truth), init.axis_snap_rad)
+        };
+        let cfg = InitConfig::default();
+        let (without, _) = off(
+            3.0,
+            &InitConfig {
+                axis_snap_rad: None,
+                ..cfg
+            },
+        );
+        assert!(
+            (without.abs() - 3.0).abs() < 0.5,
+            "unsnapped error {without:.2} deg"
+        );
+        let (snapped, turn) = off(3.0, &cfg);
+        assert!(snapped.abs() < 0.3, "snapped error {snapped:.2} deg");
+        assert!(turn.is_some_and(|t| (t.to_degrees().abs() - 3.0).abs() < 0.5));
+        let (far, turn) = off(8.0, &cfg);
+        assert!(
+            (far.abs() - 8.0).abs() < 0.5 && turn.is_none(),
+            "{far:.2} deg, {turn:?}"
+        );
+    }
+
+    #[test]
+    fn the_axis_offset_needs_a_dominant_direction_near_an_axis() {
+        let deg = |d: f64| d.to_radians();
+        let limit = deg(5.0);
+        // 200 normals at 2 degrees off the walls' axes, on all four sides.
+        let walls: Vec<f64> = (0..200)
+            .map(|i| deg(2.0 + 90.0 * (i % 4) as f64 - 180.0))
+            .collect();
+        let got = axis_offset(walls.iter().copied(), limit).expect("dominant");
+        assert!((got - deg(2.0)).abs() < 1e-9, "{}", got.to_degrees());
+        // Too few normals; or as many spread evenly over every bearing.
+        assert_eq!(axis_offset(walls[..50].iter().copied(), limit), None);
+        let even = (0..400).map(|i| deg(i as f64 * 0.9 - 180.0));
+        assert_eq!(axis_offset(even, limit), None);
+        // Walls 20 degrees off the axes are not snapped.
+        assert_eq!(
+            axis_offset(walls.iter().map(|b| b + deg(18.0)), limit),
+            None
+        );
     }
 }

@@ -499,6 +499,12 @@ pub fn simulate(
                     };
                     match initialise(&InitConfig::default(), &k, &input) {
                         Ok(init) => {
+                            if let Some(turn) = init.axis_snap_rad {
+                                tracing::info!(
+                                    turn_deg = turn.to_degrees(),
+                                    "heading snapped to the building's axes by the walls in view"
+                                );
+                            }
                             let mut n = Navigator::new(
                                 opts.navigator,
                                 k,
