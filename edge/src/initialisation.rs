@@ -29,6 +29,7 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 
 use crate::angle::wrap_angle;
 use crate::camera::Intrinsics;
+use crate::ransac::Xorshift64;
 use crate::sim::imu::{GRAVITY_MPS2, north_in_building};
 
 /// Settings of the initialisation.
@@ -350,14 +351,9 @@ fn fit_plane(config: &InitConfig, points: &[Vector3<f64>]) -> Option<(Vector3<f6
     if points.len() < 3 {
         return None;
     }
-    // A fixed-seed xorshift: the same frame gives the same answer.
-    let mut state = 0x2545_f491_4f6c_dd1du64;
-    let mut next = |n: usize| {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state % n as u64) as usize
-    };
+    // A fixed seed: the same frame gives the same answer.
+    let mut rng = Xorshift64::new(0x2545_f491_4f6c_dd1d);
+    let mut next = |n: usize| rng.below(n);
     let count = |n: &Vector3<f64>, d: f64| {
         points
             .iter()

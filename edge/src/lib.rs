@@ -35,6 +35,7 @@ pub mod mapping;
 pub mod navigator;
 pub mod odometry;
 pub mod planning;
+pub mod ransac;
 pub mod replay;
 pub mod sim;
 pub mod stats;

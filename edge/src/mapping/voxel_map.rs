@@ -42,6 +42,7 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 
 use crate::camera::Intrinsics;
+use crate::ransac::Xorshift64;
 
 /// Points used by the floor fit: one in this many.
 const FLOOR_FIT_STRIDE: usize = 4;
@@ -328,14 +329,9 @@ impl VoxelMap {
         let plausible = |[a, b, c]: [f64; 3]| {
             (a * a + b * b).sqrt().atan() < FLOOR_MAX_TILT_RAD && c.abs() < FLOOR_MAX_OFFSET_M
         };
-        // A fixed-seed xorshift: the same frame gives the same fit.
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut pick = |n: usize| {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state % n as u64) as usize
-        };
+        // A fixed seed: the same frame gives the same fit.
+        let mut rng = Xorshift64::new(0x9e37_79b9_7f4a_7c15);
+        let mut pick = |n: usize| rng.below(n);
         let stride = points.len().div_ceil(FLOOR_SCORED);
         let mut best: Option<([f64; 3], usize)> = None;
         for _ in 0..FLOOR_HYPOTHESES {
