@@ -509,7 +509,7 @@ mod tests {
             fwd.z,
             fwd_truth.z
         );
-        let yaw_err = wrap_angle(fwd.y.atan2(fwd.x) - fwd_truth.y.atan2(fwd_truth.x)).to_degrees();
+        let yaw_err = heading_error_deg(&init, &truth);
         assert!(yaw_err.abs() < 3.0, "heading error {yaw_err} deg");
         assert!(init.world_from_camera.rotation.angle_to(&truth.rotation) < 3f64.to_radians());
         assert_eq!(

@@ -356,7 +356,7 @@ impl VoxelMap {
             return;
         };
         let mut spread_ok = false;
-        for _ in 0..2 {
+        for pass in 0..2 {
             let mut ata = nalgebra::Matrix3::<f64>::zeros();
             let mut atb = Vector3::<f64>::zeros();
             let mut n = 0usize;
@@ -372,19 +372,21 @@ impl VoxelMap {
             if n < self.config.min_floor_points {
                 return;
             }
-            // The inliers' spread over the floor, from the sums above.
-            let (m, mx, my) = (n as f64, ata[(0, 2)] / n as f64, ata[(1, 2)] / n as f64);
-            let (sxx, syy, sxy) = (
-                ata[(0, 0)] / m - mx * mx,
-                ata[(1, 1)] / m - my * my,
-                ata[(0, 1)] / m - mx * my,
-            );
-            let half_trace = 0.5 * (sxx + syy);
-            let minor = half_trace
-                - (half_trace * half_trace - (sxx * syy - sxy * sxy))
-                    .max(0.0)
-                    .sqrt();
-            spread_ok = minor >= FLOOR_MIN_SPREAD_M * FLOOR_MIN_SPREAD_M;
+            // The final inliers' spread over the floor, from the sums above.
+            if pass == 1 {
+                let (m, mx, my) = (n as f64, ata[(0, 2)] / n as f64, ata[(1, 2)] / n as f64);
+                let (sxx, syy, sxy) = (
+                    ata[(0, 0)] / m - mx * mx,
+                    ata[(1, 1)] / m - my * my,
+                    ata[(0, 1)] / m - mx * my,
+                );
+                let half_trace = 0.5 * (sxx + syy);
+                let minor = half_trace
+                    - (half_trace * half_trace - (sxx * syy - sxy * sxy))
+                        .max(0.0)
+                        .sqrt();
+                spread_ok = minor >= FLOOR_MIN_SPREAD_M * FLOOR_MIN_SPREAD_M;
+            }
             let Some(sol) = ata.lu().solve(&atb) else {
                 return;
             };
