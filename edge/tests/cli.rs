@@ -1,5 +1,5 @@
 //! Integration tests of the `wayfinder-edge` binary and of per-frame
-//! allocation. One test binary for the crate (house style).
+//! allocation.
 //!
 //! The global allocator counts allocations per thread, so the zero-allocation
 //! test is not disturbed by tests running on other threads.
