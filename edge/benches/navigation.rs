@@ -1,8 +1,8 @@
 //! Criterion benchmarks of the navigation pipeline's stages after odometry
-//! (the paper's Fig. 8 breakdown): the local voxel grid, the local
-//! traversability map, the global map fusion, the chamfer and weight
-//! update, D* Lite (from scratch on the office, incremental on a 200 m x
-//! 200 m level at 5 cm), and waypoint + cue.
+//! (the paper's Fig. 8 breakdown): the walls' heading correction, the local
+//! voxel grid, the local traversability map, the global map fusion, the
+//! chamfer and weight update, D* Lite (from scratch on the office,
+//! incremental on a 200 m x 200 m level at 5 cm), and waypoint + cue.
 //!
 //! Inputs are rendered frames of the sample office along a walk, with the
 //! true poses (the stages' cost does not depend on where poses come from).
@@ -14,6 +14,7 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Vector2};
 use wayfinder_api::{FusionRule, samples};
+use wayfinder_edge::building_axes::HeadingFromWalls;
 use wayfinder_edge::camera::Intrinsics;
 use wayfinder_edge::guidance::{CueConfig, CueGenerator, rotation_to};
 use wayfinder_edge::mapping::chamfer::ChamferMap;
@@ -91,6 +92,14 @@ fn mapping(c: &mut Criterion) {
             let i = next();
             voxels.step(black_box(&w.depths[i]), scale, &w.poses[i]);
             black_box(voxels.points())
+        })
+    });
+    c.bench_function("walls_heading_office_frame", |b| {
+        let walls = HeadingFromWalls::default();
+        b.iter(|| {
+            let i = next();
+            let r = w.poses[i].rotation.to_rotation_matrix();
+            black_box(walls.turn(&k, black_box(&w.depths[i]), scale, &r, 0.0))
         })
     });
     c.bench_function("traversability_office_frame", |b| {

@@ -28,6 +28,7 @@
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
 
 use crate::angle::wrap_angle;
+use crate::building_axes::wall_votes;
 use crate::camera::Intrinsics;
 use crate::ransac::Xorshift64;
 use crate::sim::imu::{GRAVITY_MPS2, north_in_building};
@@ -177,7 +178,7 @@ pub fn initialise(
         inliers,
         needed: config.min_inliers,
     };
-    let (normal, d, inliers) = fit_plane(config, &candidates).ok_or(no_floor(0))?;
+    let (normal, d, inliers) = fit_plane(config, &candidates, &up).ok_or(no_floor(0))?;
     if inliers < config.min_inliers {
         return Err(no_floor(inliers));
     }
@@ -208,15 +209,11 @@ pub fn initialise(
     let north = north_in_building(input.north_deg);
     let mut yaw = wrap_angle(north.y.atan2(north.x) - m.y.atan2(m.x));
     let snap = config.axis_snap_rad.and_then(|limit| {
-        let camera_to_building =
+        let building_from_camera =
             Rotation3::from_axis_angle(&Vector3::z_axis(), yaw) * level_from_camera;
-        let walls = wall_normals(k, input.depth, input.depth_scale, &normal)
-            .into_iter()
-            .map(|n| {
-                let w = camera_to_building * n;
-                w.y.atan2(w.x)
-            });
-        axis_offset(walls, limit).map(|offset| -offset)
+        wall_votes(k, input.depth, input.depth_scale, &building_from_camera)
+            .offset(limit)
+            .map(|offset| -offset)
     });
     if let Some(turn) = snap {
         yaw = wrap_angle(yaw + turn);
@@ -235,43 +232,11 @@ pub fn initialise(
     })
 }
 
-/// Normals of vertical surfaces counted by [`axis_offset`], at least.
-pub const MIN_WALL_NORMALS: usize = 100;
-
-/// Smallest mean resultant length of the wall normals' bearings taken
-/// four times (1 when all walls run along two perpendicular directions, 0
-/// when the normals point every way): below it, no direction dominates.
-pub const MIN_WALL_RESULTANT: f64 = 0.25;
-
-/// Pixel step of the wall normals' grid: three times the floor's, as the
-/// walls are further away (depth noise at 3.5 m is 2.6 cm, Nguyen et al.).
-const WALL_STEP_PX: usize = 12;
-
-/// The dominant wall direction's offset from the nearest building axis,
-/// rad, from the bearings of wall normals (building frame, rad): the mean
-/// of the bearings taken four times (walls along x and along y count
-/// alike), divided by four. None with fewer than [`MIN_WALL_NORMALS`]
-/// normals, a resultant under [`MIN_WALL_RESULTANT`], or an offset beyond
-/// `limit`.
-pub fn axis_offset(bearings: impl IntoIterator<Item = f64>, limit: f64) -> Option<f64> {
-    let (mut c, mut s, mut n) = (0.0f64, 0.0f64, 0usize);
-    for b in bearings {
-        c += (4.0 * b).cos();
-        s += (4.0 * b).sin();
-        n += 1;
-    }
-    if n < MIN_WALL_NORMALS || c.hypot(s) / (n as f64) < MIN_WALL_RESULTANT {
-        return None;
-    }
-    let offset = s.atan2(c) / 4.0;
-    (offset.abs() <= limit).then_some(offset)
-}
-
 /// Calls `each(point, normal)` for the points (camera frame) of a grid of
 /// every `step_px`-th pixel whose four neighbours have depth, with the
 /// normal of the averaged gradients across the window (the integral-image
 /// normal of a (2 step + 1)-pixel neighbourhood), turned toward the camera.
-fn grid_normals(
+pub(crate) fn grid_normals(
     step_px: usize,
     k: &Intrinsics,
     depth: &[u16],
@@ -327,27 +292,15 @@ fn floor_candidates(
     out
 }
 
-/// Normals (camera frame) of vertical surfaces within 4 m: within 10
-/// degrees of horizontal, given the floor normal `up`.
-fn wall_normals(
-    k: &Intrinsics,
-    depth: &[u16],
-    depth_scale: f64,
+/// RANSAC plane through `points`, among the planes within
+/// `max_floor_gravity_rad` of level (`up`: gravity's up, camera frame), with
+/// a least-squares refinement on the inliers: (normal pointing toward the
+/// camera, offset d > 0, inliers).
+fn fit_plane(
+    config: &InitConfig,
+    points: &[Vector3<f64>],
     up: &Vector3<f64>,
-) -> Vec<Vector3<f64>> {
-    let sin_tol = 10f64.to_radians().sin();
-    let mut out = Vec::new();
-    grid_normals(WALL_STEP_PX, k, depth, depth_scale, |p, n| {
-        if n.dot(up).abs() < sin_tol && p.norm() < 4.0 {
-            out.push(n);
-        }
-    });
-    out
-}
-
-/// RANSAC plane through `points` with a least-squares refinement on the
-/// inliers: (normal pointing toward the camera, offset d > 0, inliers).
-fn fit_plane(config: &InitConfig, points: &[Vector3<f64>]) -> Option<(Vector3<f64>, f64, usize)> {
+) -> Option<(Vector3<f64>, f64, usize)> {
     if points.len() < 3 {
         return None;
     }
@@ -360,6 +313,7 @@ fn fit_plane(config: &InitConfig, points: &[Vector3<f64>]) -> Option<(Vector3<f6
             .filter(|p| (n.dot(p) + d).abs() < config.inlier_m)
             .count()
     };
+    let cos_gravity = config.max_floor_gravity_rad.cos();
     let mut best: Option<(Vector3<f64>, f64, usize)> = None;
     for _ in 0..config.iterations {
         let (a, b, c) = (
@@ -370,6 +324,11 @@ fn fit_plane(config: &InitConfig, points: &[Vector3<f64>]) -> Option<(Vector3<f6
         let Some(n) = (b - a).cross(&(c - a)).try_normalize(1e-9) else {
             continue;
         };
+        // Only planes gravity allows: a chair's seat and the floor beside
+        // it, or a wall's foot, can outvote a small patch of floor.
+        if n.dot(up).abs() < cos_gravity {
+            continue;
+        }
         let d = -n.dot(&a);
         let inliers = count(&n, d);
         if best.is_none_or(|bst| inliers > bst.2) {
@@ -612,27 +571,6 @@ mod tests {
         assert!(
             (far.abs() - 8.0).abs() < 0.5 && turn.is_none(),
             "{far:.2} deg, {turn:?}"
-        );
-    }
-
-    #[test]
-    fn the_axis_offset_needs_a_dominant_direction_near_an_axis() {
-        let deg = |d: f64| d.to_radians();
-        let limit = deg(5.0);
-        // 200 normals at 2 degrees off the walls' axes, on all four sides.
-        let walls: Vec<f64> = (0..200)
-            .map(|i| deg(2.0 + 90.0 * (i % 4) as f64 - 180.0))
-            .collect();
-        let got = axis_offset(walls.iter().copied(), limit).expect("dominant");
-        assert!((got - deg(2.0)).abs() < 1e-9, "{}", got.to_degrees());
-        // Too few normals; or as many spread evenly over every bearing.
-        assert_eq!(axis_offset(walls[..50].iter().copied(), limit), None);
-        let even = (0..400).map(|i| deg(i as f64 * 0.9 - 180.0));
-        assert_eq!(axis_offset(even, limit), None);
-        // Walls 20 degrees off the axes are not snapped.
-        assert_eq!(
-            axis_offset(walls.iter().map(|b| b + deg(18.0)), limit),
-            None
         );
     }
 }

@@ -25,6 +25,7 @@
 pub mod absolute_orientation;
 pub mod angle;
 pub mod body_heading;
+pub mod building_axes;
 pub mod camera;
 pub mod cli;
 pub mod evaluation;

@@ -7,6 +7,13 @@
 //! trusted) and its cue is Stop & Scan with the reason; so are "no path",
 //! "the way ahead is not yet seen" and "obstacle ahead".
 //!
+//! The building keeps the odometry from drifting where it can be seen: the
+//! floor the voxel grid finds levels the estimate (tilt and height,
+//! [`floor_levelling`]), and the walls in view keep its heading on the
+//! building's axes ([`crate::building_axes`]). Both act a fraction per
+//! frame, on tracked frames of the odometry's own estimate (never on a
+//! `pose_override`).
+//!
 //! Frames: poses are `world_from_camera` in the building frame; the user's
 //! position is the camera's floor point; cues steer the body, whose heading
 //! is estimated from the camera's forward axis projected on the floor, the
@@ -14,12 +21,13 @@
 
 use std::time::Instant;
 
-use nalgebra::{Isometry3, Rotation3, Vector2, Vector3};
+use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
 use serde::Serialize;
 use wayfinder_api::map_tiles::{MapUpdate, Tile};
 use wayfinder_api::{Cue, FusionRule};
 
 use crate::body_heading::BodyHeading;
+use crate::building_axes::HeadingFromWalls;
 use crate::camera::Intrinsics;
 use crate::guidance::{CueConfig, CueGenerator, StopReason, rotation_to};
 use crate::mapping::chamfer::ChamferMap;
@@ -68,6 +76,16 @@ pub struct NavigatorConfig {
     /// and 29 unbounded), though the planning stage's 99th percentile fell
     /// from 15 to 5 ms.
     pub plan_work_per_frame: Option<usize>,
+    /// Keep the odometry's heading on the building's axes while walking
+    /// ([`crate::building_axes`]), or `None`: the odometry's heading as is.
+    pub heading_from_walls: Option<HeadingFromWalls>,
+    /// Level the odometry's estimate on the floor the voxel grid finds:
+    /// this fraction per frame of its tilt and height error, or `None`.
+    /// Measured reason: on the course's Exit door -> Door 1 (seed 1) the
+    /// estimate came out of 40 lost frames tilted 3 degrees, the floor
+    /// then drifted to 10-15 cm off, and 12 % of the free cells were
+    /// marked occupied.
+    pub floor_levelling_gain: Option<f64>,
 }
 
 impl NavigatorConfig {
@@ -95,6 +113,8 @@ impl Default for NavigatorConfig {
             footprint: true,
             alert_hold_s: 1.0,
             plan_work_per_frame: None,
+            heading_from_walls: Some(HeadingFromWalls::default()),
+            floor_levelling_gain: Some(0.05),
         }
     }
 }
@@ -119,7 +139,7 @@ pub struct NavFrame<'a> {
 /// Time per stage, ms (the paper's Fig. 8).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct NavTimes {
-    /// Visual odometry.
+    /// Visual odometry, with the walls' heading correction.
     pub odometry_ms: f64,
     /// Local voxel grid.
     pub voxel_map_ms: f64,
@@ -177,9 +197,30 @@ pub fn camera_heading(world_from_camera: &Isometry3<f64>) -> f64 {
     forward.y.atan2(forward.x)
 }
 
+/// The correction that levels an estimate (`world_from_camera`, the pose
+/// the voxel grid was built with) on which the floor was found at
+/// `z = a dx + b dy + c` (dx, dy from the camera, m): a `gain` fraction of
+/// the rotation that takes the found floor's normal to +z, about the camera,
+/// and of the shift that then puts the floor at z = 0.
+pub fn floor_levelling(pose: &Isometry3<f64>, [a, b, c]: [f64; 3], gain: f64) -> Isometry3<f64> {
+    let normal = Vector3::new(-a, -b, 1.0).normalize();
+    let tilt = UnitQuaternion::rotation_between(&normal, &Vector3::z())
+        .unwrap_or_else(UnitQuaternion::identity)
+        .powf(gain);
+    let at = pose.translation.vector;
+    // Turned about the camera, the floor lies the camera's distance from
+    // the plane below it.
+    let floor_z = at.z - normal.z * (at.z - c);
+    Translation3::new(0.0, 0.0, -gain * floor_z)
+        * Translation3::from(at)
+        * tilt
+        * Translation3::from(-at)
+}
+
 /// The pipeline.
 pub struct Navigator {
     config: NavigatorConfig,
+    intrinsics: Intrinsics,
     odometry: VisualOdometry,
     voxels: VoxelMap,
     ltm: TraversabilityMap,
@@ -203,6 +244,8 @@ pub struct Navigator {
     /// A stall to put in the map at the next mapping: where the body stood
     /// and faced.
     bump: Option<(Vector2<f64>, f64)>,
+    /// The previous frame's time, s, and pose: how fast the head turns.
+    last_estimate: Option<(f64, Isometry3<f64>)>,
 }
 
 impl Navigator {
@@ -224,6 +267,7 @@ impl Navigator {
         let planner = DStarLite::new(gtm.width(), gtm.height());
         Navigator {
             config,
+            intrinsics,
             odometry,
             voxels,
             ltm,
@@ -242,6 +286,7 @@ impl Navigator {
             alert_until_s: f64::NEG_INFINITY,
             straight_since: None,
             bump: None,
+            last_estimate: None,
         }
     }
 
@@ -315,6 +360,35 @@ impl Navigator {
             Some(p) => (p, TrackingState::Ok),
             None => (vo.world_from_camera, vo.health.state),
         };
+        // The walls in view keep a tracked heading on the building's axes
+        // (not while the head turns fast: see HeadingFromWalls).
+        let head_rate_rps = match self.last_estimate {
+            Some((t, last)) if frame.t_s > t => {
+                last.rotation.angle_to(&pose.rotation) / (frame.t_s - t)
+            }
+            _ => f64::INFINITY,
+        };
+        let turn = self
+            .config
+            .heading_from_walls
+            .filter(|_| frame.pose_override.is_none() && tracking == TrackingState::Ok)
+            .and_then(|h| {
+                h.turn(
+                    &self.intrinsics,
+                    frame.depth,
+                    frame.depth_scale,
+                    &pose.rotation.to_rotation_matrix(),
+                    head_rate_rps,
+                )
+            });
+        let pose = match turn {
+            Some(yaw) => {
+                self.odometry.turn_heading(yaw);
+                self.odometry.pose()
+            }
+            None => pose,
+        };
+        self.last_estimate = Some((frame.t_s, pose));
         let t1 = Instant::now();
         times.odometry_ms = ms(t0, t1);
         let position = Vector2::new(pose.translation.x, pose.translation.y);
@@ -344,6 +418,16 @@ impl Navigator {
         let mapping = tracking == TrackingState::Ok;
         if mapping {
             self.voxels.step(frame.depth, frame.depth_scale, &pose);
+            // The floor the voxel grid found levels the odometry's estimate
+            // for the next frames (its tilt and height drift otherwise).
+            if let (Some(gain), None, ([a, b, c], true)) = (
+                self.config.floor_levelling_gain,
+                frame.pose_override,
+                self.voxels.floor(),
+            ) {
+                self.odometry
+                    .correct(&floor_levelling(&pose, [a, b, c], gain));
+            }
         }
         let t2 = Instant::now();
         if mapping {
@@ -732,6 +816,48 @@ mod tests {
             gyro_cur_from_prev: None,
             pose_override: Some(pose),
         }
+    }
+
+    /// An estimate tilted 3 degrees and 10 cm high sees the true floor as
+    /// a tilted plane; the levelling computed from that plane puts the
+    /// estimate's vertical and height back on the truth's, and a gain of
+    /// one half goes half of the way.
+    #[test]
+    fn the_floor_found_levels_a_tilted_high_estimate() {
+        let truth = world_from_camera(Vector3::new(4.0, 3.0, 1.6), 0.7, 15f64.to_radians(), 0.0);
+        let at = truth.translation.vector;
+        let error = Translation3::new(0.0, 0.0, 0.1)
+            * Translation3::from(at)
+            * UnitQuaternion::from_axis_angle(
+                &nalgebra::Unit::new_normalize(Vector3::new(1.0, 2.0, 0.0)),
+                3f64.to_radians(),
+            )
+            * Translation3::from(-at);
+        let estimate = error * truth;
+        // The true floor (z = 0) as the estimate maps it: z = a dx + b dy + c
+        // about the estimated camera.
+        let seen = |x: f64, y: f64| error * nalgebra::Point3::new(x, y, 0.0);
+        let (p, q, r) = (seen(3.0, 2.0), seen(6.0, 2.5), seen(4.5, 5.0));
+        let n = (q - p).cross(&(r - p));
+        let e = estimate.translation.vector;
+        let (a, b) = (-n.x / n.z, -n.y / n.z);
+        let c = p.z + a * (e.x - p.x) + b * (e.y - p.y);
+        let up_error = |pose: &Isometry3<f64>| {
+            (pose.rotation.inverse() * Vector3::z())
+                .angle(&(truth.rotation.inverse() * Vector3::z()))
+                .to_degrees()
+        };
+        assert!((up_error(&estimate) - 3.0).abs() < 1e-6);
+        let levelled = floor_levelling(&estimate, [a, b, c], 1.0) * estimate;
+        assert!(up_error(&levelled) < 1e-6, "{} deg", up_error(&levelled));
+        let height = levelled.translation.z - truth.translation.z;
+        assert!(height.abs() < 1e-9, "{height} m");
+        let half = floor_levelling(&estimate, [a, b, c], 0.5) * estimate;
+        assert!(
+            (up_error(&half) - 1.5).abs() < 0.01,
+            "{} deg",
+            up_error(&half)
+        );
     }
 
     fn navigator() -> (Navigator, Intrinsics, Isometry3<f64>) {

@@ -29,7 +29,7 @@ pub mod subpixel;
 
 use std::time::Instant;
 
-use nalgebra::{Isometry3, Point3, Rotation3, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
 use serde::Serialize;
 
 use crate::absolute_orientation::HornAccumulator;
@@ -247,6 +247,29 @@ impl VisualOdometry {
         self.prev_from_ref = Isometry3::identity();
         self.velocity = Isometry3::identity();
         self.prev_t_s = f64::NAN;
+    }
+
+    /// Turns the estimate, key frame included, by `yaw_rad` (counter-
+    /// clockwise) about the vertical through the camera: a heading
+    /// correction from outside the odometry (the building's axes,
+    /// [`crate::building_axes`]) that moves the camera nowhere and that
+    /// the next frames keep.
+    pub fn turn_heading(&mut self, yaw_rad: f64) {
+        let at = self.world_from_camera.translation.vector;
+        self.correct(
+            &(Translation3::from(at)
+                * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad)
+                * Translation3::from(-at)),
+        );
+    }
+
+    /// Moves the estimate, key frame included, by `correction` (building
+    /// frame: the corrected pose is `correction * pose`): a correction from
+    /// outside the odometry (the floor, the building's axes) that the next
+    /// frames keep.
+    pub fn correct(&mut self, correction: &Isometry3<f64>) {
+        self.world_from_camera = correction * self.world_from_camera;
+        self.world_from_reference = correction * self.world_from_reference;
     }
 
     /// The current pose estimate.
@@ -775,6 +798,16 @@ mod tests {
         (level, poses)
     }
 
+    /// Frame `i` of a noisy walk (seed 2) at `pose`.
+    fn render(renderer: &mut Renderer, pose: &Isometry3<f64>, i: usize, frame: &mut RgbdFrame) {
+        let settings = RenderSettings {
+            seed: 2,
+            frame: i as u64,
+            noisy: true,
+        };
+        renderer.render_into(pose, &settings, frame);
+    }
+
     #[test]
     fn the_rolling_shutter_model_recovers_a_fast_head_turn() {
         // A rendered office view, then the same place turned at 150 deg/s
@@ -853,15 +886,7 @@ mod tests {
                 states.push(vo.step(i as f64 / 30.0, &blind.rgb, &blind.depth, 5000.0, None));
                 continue;
             }
-            renderer.render_into(
-                pose,
-                &RenderSettings {
-                    seed: 2,
-                    frame: i as u64,
-                    noisy: true,
-                },
-                &mut frame,
-            );
+            render(&mut renderer, pose, i, &mut frame);
             states.push(vo.step(i as f64 / 30.0, &frame.rgb, &frame.depth, 5000.0, None));
         }
         assert!(
@@ -888,6 +913,53 @@ mod tests {
                 .all(|o| o.health.state == TrackingState::Ok),
             "tracking recovers"
         );
+    }
+
+    /// A heading turned from outside stays turned: the camera does not
+    /// move, and the next frames' poses are the untouched odometry's
+    /// turned by the same angle about the camera's position at the turn.
+    #[test]
+    fn a_turned_heading_is_kept_by_the_next_frames() {
+        let (level, poses) = office_walk();
+        let k = Intrinsics::simulated_fr1();
+        let mut renderer = Renderer::new(&level, k);
+        let (mut plain, mut turned) = (
+            VisualOdometry::new(OdometryConfig::default(), k),
+            VisualOdometry::new(OdometryConfig::default(), k),
+        );
+        plain.reset(poses[0]);
+        turned.reset(poses[0]);
+        let mut frame = RgbdFrame::new(&k);
+        let yaw = 2f64.to_radians();
+        let mut pivot = Isometry3::identity();
+        for (i, pose) in poses[..12].iter().enumerate() {
+            render(&mut renderer, pose, i, &mut frame);
+            let t = i as f64 / 30.0;
+            let a = plain.step(t, &frame.rgb, &frame.depth, 5000.0, None);
+            let b = turned.step(t, &frame.rgb, &frame.depth, 5000.0, None);
+            assert_eq!(a.health.state, TrackingState::Ok);
+            assert_eq!(b.health.state, TrackingState::Ok);
+            if i == 5 {
+                let before = turned.pose();
+                turned.turn_heading(yaw);
+                let after = turned.pose();
+                assert!((after.translation.vector - before.translation.vector).norm() < 1e-12);
+                let at = before.translation.vector;
+                pivot = Translation3::from(at)
+                    * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+                    * Translation3::from(-at);
+            }
+            if i > 5 {
+                let expected = pivot * a.world_from_camera;
+                let moved =
+                    (b.world_from_camera.translation.vector - expected.translation.vector).norm();
+                let turned_off = b.world_from_camera.rotation.angle_to(&expected.rotation);
+                assert!(
+                    moved < 1e-3 && turned_off < 1e-4,
+                    "frame {i}: {moved} m, {turned_off} rad from the turned odometry"
+                );
+            }
+        }
     }
 
     #[test]

@@ -1,0 +1,279 @@
+//! The building's axes as a heading reference. Floor plans are drawn with
+//! their main walls along the building's x and y axes, so the normals of
+//! the vertical surfaces in view, taken into the building frame by an
+//! estimated rotation, tell how far that rotation's heading is off the
+//! truth (modulo 90 degrees: walls along x and along y count alike).
+//!
+//! Two users:
+//! - the initialisation snaps the magnetometer's heading to the axes once
+//!   ([`crate::initialisation::InitConfig::axis_snap_rad`]);
+//! - while walking, [`HeadingFromWalls`] feeds back a fraction of the
+//!   measured offset each frame, so the visual odometry's heading, which
+//!   has no absolute reference after the initialisation, does not drift.
+//!
+//! Assumption: the walls in view run along the axes. A building drawn at
+//! an angle, or a room whose walls do not, is turned by at most the
+//! `limit` (5 degrees by default); walls further off are not taken.
+//!
+//! Frames: camera x right, y down, z forward; building x east, y north, z
+//! up. Angles in radians, counter-clockwise about +z.
+
+use nalgebra::{Rotation3, Vector3};
+
+use crate::camera::Intrinsics;
+use crate::initialisation::grid_normals;
+
+/// Normals of vertical surfaces counted by [`AxisVotes::offset`], at least.
+pub const MIN_WALL_NORMALS: usize = 100;
+
+/// Smallest mean resultant length of the wall normals' bearings taken
+/// four times (1 when all walls run along two perpendicular directions, 0
+/// when the normals point every way): below it, no direction dominates.
+pub const MIN_WALL_RESULTANT: f64 = 0.25;
+
+/// Pixel step of the wall normals' grid (each normal spans twice the step).
+/// Measured along scripted walks of both samples with the true rotation
+/// (200 frames each): one frame's offset has a standard deviation of
+/// 0.28-0.39 degrees at 8 pixels, 0.36-0.51 at 12 and 0.34-0.43 at 4.
+pub const WALL_STEP_PX: usize = 8;
+
+/// Walls within this range of the camera are counted, m (further away the
+/// depth is too noisy for a normal over a 12-pixel window).
+pub const WALL_RANGE_M: f64 = 4.0;
+
+/// A normal within this angle of horizontal is a wall's, rad (10 degrees).
+pub const WALL_VERTICAL_TOLERANCE_RAD: f64 = 0.174_532_925_199_432_95;
+
+/// The bearings of wall normals (building frame, rad), taken four times
+/// and summed as unit vectors.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct AxisVotes {
+    cos: f64,
+    sin: f64,
+    count: usize,
+}
+
+impl AxisVotes {
+    /// Counts one wall normal's bearing.
+    pub fn add(&mut self, bearing_rad: f64) {
+        let (s, c) = (4.0 * bearing_rad).sin_cos();
+        self.cos += c;
+        self.sin += s;
+        self.count += 1;
+    }
+
+    /// Bearings counted.
+    pub fn count(&self) -> usize {
+        self.count
+    }
+
+    /// The dominant wall direction's offset from the nearest building axis,
+    /// rad: the mean of the bearings taken four times, divided by four.
+    /// None with fewer than [`MIN_WALL_NORMALS`] normals, a resultant under
+    /// [`MIN_WALL_RESULTANT`], or an offset beyond `limit`.
+    pub fn offset(&self, limit: f64) -> Option<f64> {
+        let n = self.count as f64;
+        if self.count < MIN_WALL_NORMALS || self.cos.hypot(self.sin) / n < MIN_WALL_RESULTANT {
+            return None;
+        }
+        let offset = self.sin.atan2(self.cos) / 4.0;
+        (offset.abs() <= limit).then_some(offset)
+    }
+}
+
+/// [`AxisVotes::offset`] of these bearings.
+pub fn axis_offset(bearings: impl IntoIterator<Item = f64>, limit: f64) -> Option<f64> {
+    let mut votes = AxisVotes::default();
+    bearings.into_iter().for_each(|b| votes.add(b));
+    votes.offset(limit)
+}
+
+/// The votes of the walls within [`WALL_RANGE_M`] of one depth frame
+/// (units of `1 / depth_scale` m, 0 = none), with the camera turned into
+/// the building frame by `building_from_camera`. Allocates nothing.
+pub fn wall_votes(
+    k: &Intrinsics,
+    depth: &[u16],
+    depth_scale: f64,
+    building_from_camera: &Rotation3<f64>,
+) -> AxisVotes {
+    let sin_tol = WALL_VERTICAL_TOLERANCE_RAD.sin();
+    let mut votes = AxisVotes::default();
+    grid_normals(WALL_STEP_PX, k, depth, depth_scale, |p, n| {
+        let w: Vector3<f64> = building_from_camera * n;
+        if w.z.abs() < sin_tol && p.norm() < WALL_RANGE_M {
+            votes.add(w.y.atan2(w.x));
+        }
+    });
+    votes
+}
+
+/// Settings of the heading correction while walking.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingFromWalls {
+    /// Offsets beyond this are not taken (the walls in view do not run
+    /// along the axes), rad.
+    pub limit_rad: f64,
+    /// Fraction of the measured offset turned back per frame: at 30 Hz,
+    /// 0.02 halves an error in 1.1 s while averaging over some 50 frames
+    /// the normals' noise, which is the view's and so lasts as long as the
+    /// view (one frame's offset is off by 0.3 degrees, standard deviation).
+    pub gain: f64,
+    /// No correction while the head turns faster than this, rad/s: the
+    /// rolling shutter shears a turning view, and the sheared walls' normals
+    /// are off by a degree or more (measured on the course's Stop & Scan
+    /// sweeps, about 140 deg/s at their fastest); walking sways the head by
+    /// up to about 16 deg/s.
+    pub max_head_rate_rps: f64,
+}
+
+impl Default for HeadingFromWalls {
+    fn default() -> Self {
+        HeadingFromWalls {
+            limit_rad: 5f64.to_radians(),
+            gain: 0.02,
+            max_head_rate_rps: 20f64.to_radians(),
+        }
+    }
+}
+
+impl HeadingFromWalls {
+    /// The turn to give an estimated heading (rad, counter-clockwise) whose
+    /// rotation is `building_from_camera`, from the walls in this depth
+    /// frame, with the head turning at `head_rate_rps`; None when they say
+    /// nothing or the head turns too fast.
+    pub fn turn(
+        &self,
+        k: &Intrinsics,
+        depth: &[u16],
+        depth_scale: f64,
+        building_from_camera: &Rotation3<f64>,
+        head_rate_rps: f64,
+    ) -> Option<f64> {
+        if head_rate_rps.abs() > self.max_head_rate_rps {
+            return None;
+        }
+        wall_votes(k, depth, depth_scale, building_from_camera)
+            .offset(self.limit_rad)
+            .map(|offset| -self.gain * offset)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::angle::wrap_angle;
+    use crate::camera::world_from_camera;
+    use crate::sim::render::{RenderSettings, Renderer, RgbdFrame};
+    use crate::sim::scene::LevelScene;
+    use wayfinder_api::building::Building;
+
+    #[test]
+    fn the_axis_offset_needs_a_dominant_direction_near_an_axis() {
+        let deg = |d: f64| d.to_radians();
+        let limit = deg(5.0);
+        // 200 normals at 2 degrees off the walls' axes, on all four sides.
+        let walls: Vec<f64> = (0..200)
+            .map(|i| deg(2.0 + 90.0 * (i % 4) as f64 - 180.0))
+            .collect();
+        let got = axis_offset(walls.iter().copied(), limit).expect("dominant");
+        assert!((got - deg(2.0)).abs() < 1e-9, "{}", got.to_degrees());
+        // Too few normals; or as many spread evenly over every bearing.
+        assert_eq!(axis_offset(walls[..50].iter().copied(), limit), None);
+        let even = (0..400).map(|i| deg(i as f64 * 0.9 - 180.0));
+        assert_eq!(axis_offset(even, limit), None);
+        // Walls 20 degrees off the axes are not snapped.
+        assert_eq!(
+            axis_offset(walls.iter().map(|b| b + deg(18.0)), limit),
+            None
+        );
+    }
+
+    /// A room of walls at `wall_deg` to the building's axes.
+    fn room(wall_deg: f64) -> LevelScene {
+        let (s, c) = wall_deg.to_radians().sin_cos();
+        let at = |x: f64, y: f64| [10.0 + c * x - s * y, 10.0 + s * x + c * y];
+        let corners = [at(-6.0, -4.0), at(6.0, -4.0), at(6.0, 4.0), at(-6.0, 4.0)];
+        let walls: Vec<_> = (0..4)
+            .map(|i| serde_json::json!({"from": corners[i], "to": corners[(i + 1) % 4]}))
+            .collect();
+        let b = Building::from_json(
+            &serde_json::json!({
+                "format": "wayfinder-building/1", "name": "Room", "origin": {"lat": 0.0, "lon": 0.0}, "north_deg": 0.0,
+                "levels": [{ "level": 0, "size": [20.0, 20.0], "ceiling": 2.7, "walls": walls }],
+                "pois": [ {"name": "Middle", "kind": "room", "level": 0, "at": [10.0, 10.0]} ]
+            })
+            .to_string(),
+        )
+        .expect("valid");
+        LevelScene::new(&b.levels[0])
+    }
+
+    fn depth_at(level: &LevelScene, pose: &nalgebra::Isometry3<f64>) -> Vec<u16> {
+        let k = Intrinsics::simulated_fr1();
+        let mut frame = RgbdFrame::new(&k);
+        Renderer::new(level, k).render_into(
+            pose,
+            &RenderSettings {
+                seed: 3,
+                frame: 0,
+                noisy: true,
+            },
+            &mut frame,
+        );
+        frame.depth
+    }
+
+    /// Walking with a heading 3 degrees off, the correction turns it back
+    /// toward the truth, frame after frame, to within 0.2 degrees; in a
+    /// room whose walls are 20 degrees off the axes nothing is turned, nor
+    /// with the head turning at 57 deg/s.
+    #[test]
+    fn a_drifted_heading_is_turned_back_onto_the_walls() {
+        let k = Intrinsics::simulated_fr1();
+        let truth_yaw = 30f64.to_radians();
+        let pose = |yaw: f64| {
+            world_from_camera(
+                Vector3::new(13.5, 11.5, 1.6),
+                yaw,
+                15f64.to_radians(),
+                1f64.to_radians(),
+            )
+        };
+        let level = room(0.0);
+        let depth = depth_at(&level, &pose(truth_yaw));
+        let correction = HeadingFromWalls::default();
+        let mut yaw = truth_yaw + 3f64.to_radians();
+        for _ in 0..200 {
+            let rotation = pose(yaw).rotation.to_rotation_matrix();
+            let turn = correction
+                .turn(&k, &depth, 5000.0, &rotation, 0.0)
+                .expect("walls in view");
+            yaw += turn;
+        }
+        let error = wrap_angle(yaw - truth_yaw).to_degrees();
+        assert!(error.abs() < 0.2, "{error:.2} deg left of 3");
+
+        let skewed = room(20.0);
+        let depth = depth_at(&skewed, &pose(truth_yaw));
+        let rotation = pose(truth_yaw).rotation.to_rotation_matrix();
+        let votes = wall_votes(&k, &depth, 5000.0, &rotation);
+        assert!(
+            votes.count() >= MIN_WALL_NORMALS,
+            "{} normals",
+            votes.count()
+        );
+        assert_eq!(correction.turn(&k, &depth, 5000.0, &rotation, 0.0), None);
+        // Nor while the head turns fast, whatever the walls say.
+        let depth = depth_at(&level, &pose(truth_yaw));
+        let rotation = pose(truth_yaw + 3f64.to_radians())
+            .rotation
+            .to_rotation_matrix();
+        assert!(
+            correction
+                .turn(&k, &depth, 5000.0, &rotation, 0.0)
+                .is_some()
+        );
+        assert_eq!(correction.turn(&k, &depth, 5000.0, &rotation, 1.0), None);
+    }
+}
