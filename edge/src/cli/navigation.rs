@@ -237,6 +237,7 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
             heading_error_deg: None,
             body_heading_error_deg: None,
             tracking: out.tracking,
+            collisions: None,
         });
     }
     let frame_ms = Quantiles::of(&totals);

@@ -251,6 +251,7 @@ impl Source for TumSource {
                 heading_error_deg: None,
                 body_heading_error_deg: None,
                 tracking: out.tracking,
+                collisions: None,
             });
             if let Some(o) = observer.as_deref_mut() {
                 let wf = WalkFrame {

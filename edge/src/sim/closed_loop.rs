@@ -38,6 +38,14 @@ use crate::stats::Quantiles;
 /// fails.
 const INIT_ATTEMPTS: usize = 90;
 
+/// After the first attempt, the initialisation's gravity and field are the
+/// mean of the IMU samples of the last this many seconds: the head moves
+/// between retries (Stop & Scan tilts it 20 degrees down), so the stand's
+/// mean no longer matches the frame. Measured reason: 9 of the course's 60
+/// runs (20 pairs x 3 seeds) failed as "the floor found is tilted 20.2
+/// degrees from gravity".
+const INIT_IMU_WINDOW_S: f64 = 0.05;
+
 /// Where the pipeline's pose comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -189,6 +197,9 @@ pub struct TraceFrame {
     pub body_heading_error_deg: Option<f64>,
     /// The odometry's verdict.
     pub tracking: TrackingState,
+    /// The walker's collisions so far (None without a walker).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub collisions: Option<u32>,
 }
 
 /// What a run did (the report of `wayfinder-edge simulate`).
@@ -274,6 +285,9 @@ pub struct SimulationReport {
     pub stop_scan_by_reason_s: Vec<(StopReason, f64)>,
     /// Final translation error of the pose used, m.
     pub final_pose_error_m: f64,
+    /// Largest translation error of the pose used over the walk, m (the
+    /// odometry's drift; 0 with the true pose).
+    pub max_pose_error_m: f64,
     /// Map quality near the path.
     pub map_quality: MapQuality,
     /// Why the run ended.
@@ -426,6 +440,7 @@ pub fn simulate(
     let mut stop_s = 0.0;
     let mut stop_by: Vec<(StopReason, f64)> = StopReason::ALL.iter().map(|&r| (r, 0.0)).collect();
     let mut min_clearance = f64::INFINITY;
+    let mut max_pose_error_m = 0.0f64;
     let mut started_t: Option<f64> = None;
     let mut last_out: Option<NavOutput> = None;
     let mut ended = String::from("time limit");
@@ -464,7 +479,19 @@ pub fn simulate(
             && let Some(s) = imu.push_pose(t, pose)
         {
             gyro.push((s.t_s, s.gyro_rps));
-            if tick < stand_ticks {
+            // Up and north come from the IMU at the frame's instant: over
+            // the whole stand for the first attempt, then (the user
+            // scanning for the floor between retries) over the last
+            // INIT_IMU_WINDOW_S only, or a turned head's depth would be
+            // compared with the standing head's gravity.
+            if nav.is_none() {
+                if init_attempts > 0 {
+                    let keep = (INIT_IMU_WINDOW_S * opts.imu.rate_hz).ceil() as usize;
+                    if accel.len() >= keep {
+                        accel.drain(..=accel.len() - keep);
+                        mag.drain(..=mag.len() - keep);
+                    }
+                }
                 accel.push(s.accel_mps2);
                 mag.push(s.mag_ut);
             }
@@ -631,11 +658,14 @@ pub fn simulate(
                                 wrap_angle(out.body_heading_rad - walker.heading_rad).to_degrees(),
                             ),
                             tracking: out.tracking,
+                            collisions: Some(walker.collisions),
                         });
                     }
                     if out.cue == Cue::Arrived {
                         said_arrived = true;
                     }
+                    max_pose_error_m = max_pose_error_m
+                        .max((out.pose.translation.vector - pose.translation.vector).norm());
                     last_out = Some(out);
                     if let Some(share) = share.as_deref_mut() {
                         share.exchange(t, n);
@@ -802,6 +832,7 @@ pub fn simulate(
         stop_scan_s: stop_s,
         stop_scan_by_reason_s: stop_by.into_iter().filter(|e| e.1 > 0.0).collect(),
         final_pose_error_m,
+        max_pose_error_m,
         map_quality,
         ended,
         prior_known_cells,
@@ -1058,4 +1089,73 @@ pub fn map_picture(
     put(start, 5, [40, 170, 60]);
     put(goal, 5, [220, 40, 40]);
     img
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Counts the failed initialisations and stops the walk at its first
+    /// pipeline frame.
+    #[derive(Default)]
+    struct FirstFrame {
+        failures: Vec<String>,
+        initialised: bool,
+    }
+
+    impl WalkObserver for FirstFrame {
+        fn initialising(&mut self, _t_s: f64, why: &str) -> ControlFlow<()> {
+            self.failures.push(why.to_owned());
+            ControlFlow::Continue(())
+        }
+        fn frame(&mut self, _f: &WalkFrame<'_>) -> ControlFlow<()> {
+            self.initialised = true;
+            ControlFlow::Break(())
+        }
+    }
+
+    /// At the course's water fountain with seed 3 the first frames see no
+    /// floor; the user scans, and the retries compare each frame with
+    /// gravity at that frame's instant, not at the stand's (with which all
+    /// 90 retries failed as "tilted 20.2 degrees from gravity" and the run
+    /// failed).
+    #[test]
+    fn retries_after_a_failed_initialisation_use_gravity_at_the_frame() {
+        let building = crate::cli::load_building("mobility-course").expect("sample");
+        let level = crate::cli::level_scene(&building, Some(0)).expect("level 0");
+        let (a, b) = (
+            building.find_poi("Water fountain").expect("from"),
+            building.find_poi("Entrance").expect("to"),
+        );
+        let mut watch = FirstFrame::default();
+        simulate(
+            &building.name,
+            building.north_deg,
+            &level,
+            (&a.name, Vector2::from(a.at)),
+            (&b.name, Vector2::from(b.at)),
+            &SimulateOptions {
+                seed: 3,
+                ..SimulateOptions::default()
+            },
+            Companions {
+                observer: Some(&mut watch),
+                ..Companions::default()
+            },
+            &mut |_, _| {},
+        )
+        .expect("initialises");
+        assert!(watch.initialised);
+        assert!(
+            !watch.failures.is_empty(),
+            "the first attempt succeeded: this start no longer tests the retries"
+        );
+        // A retry or two may still meet the head mid-tilt.
+        let gravity = watch
+            .failures
+            .iter()
+            .filter(|w| w.contains("from gravity"))
+            .count();
+        assert!(gravity <= 3, "{:?}", watch.failures);
+    }
 }

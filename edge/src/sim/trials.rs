@@ -83,6 +83,9 @@ pub struct TrialRow {
     pub free_marked_occupied: f64,
     /// Final pose error, m.
     pub final_pose_error_m: f64,
+    /// Largest pose error over the walk, m.
+    #[serde(default)]
+    pub max_pose_error_m: f64,
     /// Whole pipeline per frame, median, ms.
     pub frame_median_ms: f64,
     /// Whole pipeline per frame, 99th percentile, ms.
@@ -115,6 +118,7 @@ impl TrialRow {
             obstacle_found: r.map_quality.obstacle_found,
             free_marked_occupied: r.map_quality.free_marked_occupied,
             final_pose_error_m: r.final_pose_error_m,
+            max_pose_error_m: r.max_pose_error_m,
             frame_median_ms: r.frame_ms.median,
             frame_p99_ms: r.frame_ms.p99,
             mapping_planning_cue_median_ms: r.mapping_planning_cue_ms.median,
@@ -421,6 +425,7 @@ mod tests {
             obstacle_found: 0.9,
             free_marked_occupied: 0.01,
             final_pose_error_m: 0.1,
+            max_pose_error_m: 0.2,
             frame_median_ms: seed as f64,
             frame_p99_ms: 10.0 * seed as f64,
             mapping_planning_cue_median_ms: 0.5 * seed as f64,
