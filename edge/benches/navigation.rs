@@ -14,9 +14,10 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Vector2};
 use wayfinder_api::{FusionRule, samples};
-use wayfinder_edge::building_axes::HeadingFromWalls;
+use wayfinder_edge::building_axes::{HeadingFromWalls, WALL_STEP_PX};
 use wayfinder_edge::camera::Intrinsics;
 use wayfinder_edge::guidance::{CueConfig, CueGenerator, rotation_to};
+use wayfinder_edge::initialisation::GridNormals;
 use wayfinder_edge::mapping::chamfer::ChamferMap;
 use wayfinder_edge::mapping::global_map::GlobalMap;
 use wayfinder_edge::mapping::traversability::{TraversabilityConfig, TraversabilityMap};
@@ -96,10 +97,11 @@ fn mapping(c: &mut Criterion) {
     });
     c.bench_function("walls_heading_office_frame", |b| {
         let walls = HeadingFromWalls::default();
+        let mut normals = GridNormals::new(WALL_STEP_PX, &k);
         b.iter(|| {
             let i = next();
             let r = w.poses[i].rotation.to_rotation_matrix();
-            black_box(walls.turn(&k, black_box(&w.depths[i]), scale, &r, 0.0))
+            black_box(walls.turn(&mut normals, black_box(&w.depths[i]), scale, &r, 0.0))
         })
     });
     c.bench_function("traversability_office_frame", |b| {

@@ -20,8 +20,7 @@
 
 use nalgebra::{Rotation3, Vector3};
 
-use crate::camera::Intrinsics;
-use crate::initialisation::grid_normals;
+use crate::initialisation::GridNormals;
 
 /// Normals of vertical surfaces counted by [`AxisVotes::offset`], at least.
 pub const MIN_WALL_NORMALS: usize = 100;
@@ -38,11 +37,11 @@ pub const MIN_WALL_RESULTANT: f64 = 0.25;
 pub const WALL_STEP_PX: usize = 8;
 
 /// Walls within this range of the camera are counted, m (further away the
-/// depth is too noisy for a normal over a 12-pixel window).
+/// depth is too noisy for a normal over a window of two grid steps).
 pub const WALL_RANGE_M: f64 = 4.0;
 
-/// A normal within this angle of horizontal is a wall's, rad (10 degrees).
-pub const WALL_VERTICAL_TOLERANCE_RAD: f64 = 0.174_532_925_199_432_95;
+/// A normal within this angle of horizontal is a wall's, rad.
+pub const WALL_VERTICAL_TOLERANCE_RAD: f64 = 10f64.to_radians();
 
 /// The bearings of wall normals (building frame, rad), taken four times
 /// and summed as unit vectors.
@@ -81,25 +80,19 @@ impl AxisVotes {
     }
 }
 
-/// [`AxisVotes::offset`] of these bearings.
-pub fn axis_offset(bearings: impl IntoIterator<Item = f64>, limit: f64) -> Option<f64> {
-    let mut votes = AxisVotes::default();
-    bearings.into_iter().for_each(|b| votes.add(b));
-    votes.offset(limit)
-}
-
 /// The votes of the walls within [`WALL_RANGE_M`] of one depth frame
 /// (units of `1 / depth_scale` m, 0 = none), with the camera turned into
-/// the building frame by `building_from_camera`. Allocates nothing.
+/// the building frame by `building_from_camera`; `normals` is a lattice of
+/// every [`WALL_STEP_PX`]-th pixel. Allocates nothing.
 pub fn wall_votes(
-    k: &Intrinsics,
+    normals: &mut GridNormals,
     depth: &[u16],
     depth_scale: f64,
     building_from_camera: &Rotation3<f64>,
 ) -> AxisVotes {
     let sin_tol = WALL_VERTICAL_TOLERANCE_RAD.sin();
     let mut votes = AxisVotes::default();
-    grid_normals(WALL_STEP_PX, k, depth, depth_scale, |p, n| {
+    normals.for_each(depth, depth_scale, |p, n| {
         let w: Vector3<f64> = building_from_camera * n;
         if w.z.abs() < sin_tol && p.norm() < WALL_RANGE_M {
             votes.add(w.y.atan2(w.x));
@@ -140,11 +133,12 @@ impl Default for HeadingFromWalls {
 impl HeadingFromWalls {
     /// The turn to give an estimated heading (rad, counter-clockwise) whose
     /// rotation is `building_from_camera`, from the walls in this depth
-    /// frame, with the head turning at `head_rate_rps`; None when they say
-    /// nothing or the head turns too fast.
+    /// frame (`normals`: a lattice of every [`WALL_STEP_PX`]-th pixel), with
+    /// the head turning at `head_rate_rps`; None when they say nothing or the
+    /// head turns too fast.
     pub fn turn(
         &self,
-        k: &Intrinsics,
+        normals: &mut GridNormals,
         depth: &[u16],
         depth_scale: f64,
         building_from_camera: &Rotation3<f64>,
@@ -153,7 +147,7 @@ impl HeadingFromWalls {
         if head_rate_rps.abs() > self.max_head_rate_rps {
             return None;
         }
-        wall_votes(k, depth, depth_scale, building_from_camera)
+        wall_votes(normals, depth, depth_scale, building_from_camera)
             .offset(self.limit_rad)
             .map(|offset| -self.gain * offset)
     }
@@ -163,10 +157,18 @@ impl HeadingFromWalls {
 mod tests {
     use super::*;
     use crate::angle::wrap_angle;
+    use crate::camera::Intrinsics;
     use crate::camera::world_from_camera;
-    use crate::sim::render::{RenderSettings, Renderer, RgbdFrame};
+    use crate::sim::render::{RenderSettings, Renderer};
     use crate::sim::scene::LevelScene;
     use wayfinder_api::building::Building;
+
+    /// The offset of these bearings' votes.
+    fn axis_offset(bearings: impl IntoIterator<Item = f64>, limit: f64) -> Option<f64> {
+        let mut votes = AxisVotes::default();
+        bearings.into_iter().for_each(|b| votes.add(b));
+        votes.offset(limit)
+    }
 
     #[test]
     fn the_axis_offset_needs_a_dominant_direction_near_an_axis() {
@@ -211,17 +213,12 @@ mod tests {
 
     fn depth_at(level: &LevelScene, pose: &nalgebra::Isometry3<f64>) -> Vec<u16> {
         let k = Intrinsics::simulated_fr1();
-        let mut frame = RgbdFrame::new(&k);
-        Renderer::new(level, k).render_into(
-            pose,
-            &RenderSettings {
-                seed: 3,
-                frame: 0,
-                noisy: true,
-            },
-            &mut frame,
-        );
-        frame.depth
+        let settings = RenderSettings {
+            seed: 3,
+            frame: 0,
+            noisy: true,
+        };
+        Renderer::render_once(level, k, pose, &settings).depth
     }
 
     /// Walking with a heading 3 degrees off, the correction turns it back
@@ -243,11 +240,12 @@ mod tests {
         let level = room(0.0);
         let depth = depth_at(&level, &pose(truth_yaw));
         let correction = HeadingFromWalls::default();
+        let mut normals = GridNormals::new(WALL_STEP_PX, &k);
         let mut yaw = truth_yaw + 3f64.to_radians();
         for _ in 0..200 {
             let rotation = pose(yaw).rotation.to_rotation_matrix();
             let turn = correction
-                .turn(&k, &depth, 5000.0, &rotation, 0.0)
+                .turn(&mut normals, &depth, 5000.0, &rotation, 0.0)
                 .expect("walls in view");
             yaw += turn;
         }
@@ -257,13 +255,16 @@ mod tests {
         let skewed = room(20.0);
         let depth = depth_at(&skewed, &pose(truth_yaw));
         let rotation = pose(truth_yaw).rotation.to_rotation_matrix();
-        let votes = wall_votes(&k, &depth, 5000.0, &rotation);
+        let votes = wall_votes(&mut normals, &depth, 5000.0, &rotation);
         assert!(
             votes.count() >= MIN_WALL_NORMALS,
             "{} normals",
             votes.count()
         );
-        assert_eq!(correction.turn(&k, &depth, 5000.0, &rotation, 0.0), None);
+        assert_eq!(
+            correction.turn(&mut normals, &depth, 5000.0, &rotation, 0.0),
+            None
+        );
         // Nor while the head turns fast, whatever the walls say.
         let depth = depth_at(&level, &pose(truth_yaw));
         let rotation = pose(truth_yaw + 3f64.to_radians())
@@ -271,9 +272,12 @@ mod tests {
             .to_rotation_matrix();
         assert!(
             correction
-                .turn(&k, &depth, 5000.0, &rotation, 0.0)
+                .turn(&mut normals, &depth, 5000.0, &rotation, 0.0)
                 .is_some()
         );
-        assert_eq!(correction.turn(&k, &depth, 5000.0, &rotation, 1.0), None);
+        assert_eq!(
+            correction.turn(&mut normals, &depth, 5000.0, &rotation, 1.0),
+            None
+        );
     }
 }

@@ -28,7 +28,7 @@
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
 
 use crate::angle::wrap_angle;
-use crate::building_axes::wall_votes;
+use crate::building_axes::{WALL_STEP_PX, wall_votes};
 use crate::camera::Intrinsics;
 use crate::ransac::Xorshift64;
 use crate::sim::imu::{GRAVITY_MPS2, north_in_building};
@@ -211,9 +211,15 @@ pub fn initialise(
     let snap = config.axis_snap_rad.and_then(|limit| {
         let building_from_camera =
             Rotation3::from_axis_angle(&Vector3::z_axis(), yaw) * level_from_camera;
-        wall_votes(k, input.depth, input.depth_scale, &building_from_camera)
-            .offset(limit)
-            .map(|offset| -offset)
+        let mut normals = GridNormals::new(WALL_STEP_PX, k);
+        wall_votes(
+            &mut normals,
+            input.depth,
+            input.depth_scale,
+            &building_from_camera,
+        )
+        .offset(limit)
+        .map(|offset| -offset)
     });
     if let Some(turn) = snap {
         yaw = wrap_angle(yaw + turn);
@@ -232,43 +238,83 @@ pub fn initialise(
     })
 }
 
-/// Calls `each(point, normal)` for the points (camera frame) of a grid of
-/// every `step_px`-th pixel whose four neighbours have depth, with the
-/// normal of the averaged gradients across the window (the integral-image
-/// normal of a (2 step + 1)-pixel neighbourhood), turned toward the camera.
-pub(crate) fn grid_normals(
-    step_px: usize,
-    k: &Intrinsics,
-    depth: &[u16],
-    depth_scale: f64,
-    mut each: impl FnMut(Vector3<f64>, Vector3<f64>),
-) {
-    let (w, h) = (k.width as usize, k.height as usize);
-    let s = step_px.max(1);
-    let point = |x: usize, y: usize| -> Option<Vector3<f64>> {
-        let d = depth[y * w + x];
-        (d != 0).then(|| {
-            let z = d as f64 / depth_scale;
-            let (xn, yn) = k.undistort_pixel(x as f64, y as f64);
-            Vector3::new(xn * z, yn * z, z)
-        })
-    };
-    for y in (s..h - s).step_by(s) {
-        for x in (s..w - s).step_by(s) {
-            let (Some(p), Some(l), Some(r), Some(t), Some(b)) = (
-                point(x, y),
-                point(x - s, y),
-                point(x + s, y),
-                point(x, y - s),
-                point(x, y + s),
-            ) else {
-                continue;
-            };
-            let Some(n) = (r - l).cross(&(b - t)).try_normalize(1e-12) else {
-                continue;
-            };
-            // Orient toward the camera (the camera is at the origin).
-            each(p, if n.dot(&p) > 0.0 { -n } else { n });
+/// Normals of a depth image on a lattice of every `step`-th pixel (the
+/// integral-image normal of a (2 step + 1)-pixel neighbourhood: the cross
+/// product of the lattice neighbours' differences), with the lattice's rays
+/// and points kept between frames, so each lattice point is unprojected
+/// once per frame and nothing is allocated after [`GridNormals::new`].
+#[derive(Debug, Clone)]
+pub struct GridNormals {
+    step: usize,
+    /// Image width, pixels.
+    width: usize,
+    cols: usize,
+    rows: usize,
+    /// Undistorted normalised coordinates of each lattice pixel, row-major.
+    rays: Vec<(f64, f64)>,
+    /// This frame's point (camera frame, m) of each lattice pixel, if it
+    /// has depth.
+    points: Vec<Option<Vector3<f64>>>,
+}
+
+impl GridNormals {
+    /// The lattice of every `step_px`-th pixel of a camera's images.
+    pub fn new(step_px: usize, k: &Intrinsics) -> GridNormals {
+        let step = step_px.max(1);
+        let (w, h) = (k.width as usize, k.height as usize);
+        let (cols, rows) = (w.div_ceil(step), h.div_ceil(step));
+        let mut rays = Vec::with_capacity(cols * rows);
+        for y in (0..h).step_by(step) {
+            for x in (0..w).step_by(step) {
+                rays.push(k.undistort_pixel(x as f64, y as f64));
+            }
+        }
+        GridNormals {
+            step,
+            width: w,
+            cols,
+            rows,
+            rays,
+            points: vec![None; cols * rows],
+        }
+    }
+
+    /// Calls `each(point, normal)` for the lattice points (camera frame)
+    /// away from the image's border whose four lattice neighbours have
+    /// depth (units of `1 / depth_scale` m, 0 = none), with the normal
+    /// turned toward the camera.
+    pub fn for_each(
+        &mut self,
+        depth: &[u16],
+        depth_scale: f64,
+        mut each: impl FnMut(Vector3<f64>, Vector3<f64>),
+    ) {
+        let (s, w, cols) = (self.step, self.width, self.cols);
+        for (i, (point, &(xn, yn))) in self.points.iter_mut().zip(&self.rays).enumerate() {
+            let d = depth[(i / cols) * s * w + (i % cols) * s];
+            *point = (d != 0).then(|| {
+                let z = d as f64 / depth_scale;
+                Vector3::new(xn * z, yn * z, z)
+            });
+        }
+        let at = |r: usize, c: usize| self.points[r * cols + c];
+        for r in 1..self.rows.saturating_sub(1) {
+            for c in 1..cols.saturating_sub(1) {
+                let (Some(p), Some(l), Some(rt), Some(t), Some(b)) = (
+                    at(r, c),
+                    at(r, c - 1),
+                    at(r, c + 1),
+                    at(r - 1, c),
+                    at(r + 1, c),
+                ) else {
+                    continue;
+                };
+                let Some(n) = (rt - l).cross(&(b - t)).try_normalize(1e-12) else {
+                    continue;
+                };
+                // Orient toward the camera (the camera is at the origin).
+                each(p, if n.dot(&p) > 0.0 { -n } else { n });
+            }
         }
     }
 }
@@ -284,7 +330,7 @@ fn floor_candidates(
 ) -> Vec<Vector3<f64>> {
     let cos_tol = config.normal_tolerance_rad.cos();
     let mut out = Vec::new();
-    grid_normals(config.step_px, k, depth, depth_scale, |p, n| {
+    GridNormals::new(config.step_px, k).for_each(depth, depth_scale, |p, n| {
         if n.dot(up) >= cos_tol && p.dot(up) < -0.5 {
             out.push(p);
         }
@@ -365,7 +411,7 @@ mod tests {
     use super::*;
     use crate::camera::world_from_camera;
     use crate::sim::imu::{ImuParams, ImuSimulator};
-    use crate::sim::render::{RenderSettings, Renderer, RgbdFrame};
+    use crate::sim::render::{RenderSettings, Renderer};
     use crate::sim::scene::LevelScene;
     use wayfinder_api::building::Building;
 
@@ -391,16 +437,12 @@ mod tests {
         pose: &Isometry3<f64>,
     ) -> (Vec<u16>, Vector3<f64>, Vector3<f64>) {
         let k = Intrinsics::simulated_fr1();
-        let mut frame = RgbdFrame::new(&k);
-        Renderer::new(level, k).render_into(
-            pose,
-            &RenderSettings {
-                seed: 4,
-                frame: 0,
-                noisy: true,
-            },
-            &mut frame,
-        );
+        let settings = RenderSettings {
+            seed: 4,
+            frame: 0,
+            noisy: true,
+        };
+        let frame = Renderer::render_once(level, k, pose, &settings);
         let mut imu = ImuSimulator::new(
             ImuParams {
                 mag_disturbance_ut: 0.0,

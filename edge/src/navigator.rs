@@ -27,9 +27,10 @@ use wayfinder_api::map_tiles::{MapUpdate, Tile};
 use wayfinder_api::{Cue, FusionRule};
 
 use crate::body_heading::BodyHeading;
-use crate::building_axes::HeadingFromWalls;
+use crate::building_axes::{HeadingFromWalls, WALL_STEP_PX};
 use crate::camera::Intrinsics;
 use crate::guidance::{CueConfig, CueGenerator, StopReason, rotation_to};
+use crate::initialisation::GridNormals;
 use crate::mapping::chamfer::ChamferMap;
 use crate::mapping::global_map::GlobalMap;
 use crate::mapping::traversability::{TraversabilityConfig, TraversabilityMap};
@@ -220,7 +221,8 @@ pub fn floor_levelling(pose: &Isometry3<f64>, [a, b, c]: [f64; 3], gain: f64) ->
 /// The pipeline.
 pub struct Navigator {
     config: NavigatorConfig,
-    intrinsics: Intrinsics,
+    /// The lattice of the walls' normals (heading from the walls).
+    wall_normals: GridNormals,
     odometry: VisualOdometry,
     voxels: VoxelMap,
     ltm: TraversabilityMap,
@@ -267,7 +269,7 @@ impl Navigator {
         let planner = DStarLite::new(gtm.width(), gtm.height());
         Navigator {
             config,
-            intrinsics,
+            wall_normals: GridNormals::new(WALL_STEP_PX, &intrinsics),
             odometry,
             voxels,
             ltm,
@@ -374,7 +376,7 @@ impl Navigator {
             .filter(|_| frame.pose_override.is_none() && tracking == TrackingState::Ok)
             .and_then(|h| {
                 h.turn(
-                    &self.intrinsics,
+                    &mut self.wall_normals,
                     frame.depth,
                     frame.depth_scale,
                     &pose.rotation.to_rotation_matrix(),
@@ -857,6 +859,72 @@ mod tests {
             (up_error(&half) - 1.5).abs() < 0.01,
             "{} deg",
             up_error(&half)
+        );
+    }
+
+    /// The pipeline's own estimate, started 3 degrees tilted, 8 cm high
+    /// and 3 degrees off in heading before the office's walls, the camera
+    /// still: the floor and the walls pull it back onto the truth, and with
+    /// both corrections off it stays where it started.
+    #[test]
+    fn the_floor_and_the_walls_pull_a_wrong_start_back_onto_the_truth() {
+        use crate::sim::render::{RenderSettings, Renderer};
+        let building = wayfinder_api::samples::load("office")
+            .expect("sample")
+            .expect("valid");
+        let level = crate::sim::scene::LevelScene::new(&building.levels[0]);
+        let truth = crate::sim::recording::walk_poses(&building, &level, 600).expect("poses")[40];
+        let k = Intrinsics::simulated_fr1();
+        let settings = RenderSettings {
+            seed: 1,
+            frame: 0,
+            noisy: true,
+        };
+        let frame = Renderer::render_once(&level, k, &truth, &settings);
+        let deg3 = 3f64.to_radians();
+        let wrong = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), deg3)
+            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), deg3);
+        let start = Translation3::new(0.0, 0.0, 0.08)
+            * Isometry3::rotation_wrt_point(wrong, truth.translation.vector.into())
+            * truth;
+        // (tilt, degrees; height, m; heading, degrees) off the truth after
+        // three seconds of frames.
+        let errors = |config: NavigatorConfig| {
+            let mut nav = Navigator::new(config, k, level.size_m, start);
+            let mut pose = start;
+            for i in 0..90 {
+                pose = nav
+                    .step(&NavFrame {
+                        t_s: i as f64 / 30.0,
+                        rgb: &frame.rgb,
+                        depth: &frame.depth,
+                        depth_scale: 5000.0,
+                        gyro_cur_from_prev: None,
+                        pose_override: None,
+                    })
+                    .pose;
+            }
+            let up = |p: &Isometry3<f64>| p.rotation.inverse() * Vector3::z();
+            (
+                up(&pose).angle(&up(&truth)).to_degrees(),
+                pose.translation.z - truth.translation.z,
+                crate::angle::wrap_angle(camera_heading(&pose) - camera_heading(&truth))
+                    .to_degrees(),
+            )
+        };
+        let (tilt, height, heading) = errors(NavigatorConfig::default());
+        assert!(
+            tilt < 0.5 && height.abs() < 0.02 && heading.abs() < 1.0,
+            "corrected: tilt {tilt:.2} deg, height {height:.3} m, heading {heading:.2} deg"
+        );
+        let (tilt, height, heading) = errors(NavigatorConfig {
+            heading_from_walls: None,
+            floor_levelling_gain: None,
+            ..NavigatorConfig::default()
+        });
+        assert!(
+            tilt > 2.5 && height > 0.06 && heading.abs() > 2.5,
+            "uncorrected: tilt {tilt:.2} deg, height {height:.3} m, heading {heading:.2} deg"
         );
     }
 

@@ -383,15 +383,15 @@ fn render(a: RenderArgs) -> Result<()> {
         0.0,
     );
     let k = Intrinsics::simulated_fr1();
-    let mut frame = RgbdFrame::new(&k);
-    Renderer::new(&level, k).render_into(
+    let frame = Renderer::render_once(
+        &level,
+        k,
         &pose,
         &RenderSettings {
             seed: a.seed,
             frame: 0,
             noisy: !a.no_noise,
         },
-        &mut frame,
     );
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;

@@ -291,7 +291,7 @@ mod tests {
         // beyond is horizontal. (Only the shelf's front face, y = 10.65, is
         // in view: its top and bottom face away from a 1.6 m camera.)
         use crate::camera::world_from_camera;
-        use crate::sim::render::{DEPTH_SCALE, RenderSettings, Renderer, RgbdFrame};
+        use crate::sim::render::{DEPTH_SCALE, RenderSettings, Renderer};
         use crate::sim::scene::LevelScene;
         use nalgebra::Vector3;
         let building = wayfinder_api::samples::load("office")
@@ -300,13 +300,12 @@ mod tests {
         let level = LevelScene::new(&building.levels[0]);
         let k = Intrinsics::simulated_fr1();
         let pose = world_from_camera(Vector3::new(5.5, 10.0, 1.6), 0.0, 15f64.to_radians(), 0.0);
-        let mut frame = RgbdFrame::new(&k);
         let settings = RenderSettings {
             seed: 1,
             frame: 0,
             noisy: false,
         };
-        Renderer::new(&level, k).render_into(&pose, &settings, &mut frame);
+        let frame = Renderer::render_once(&level, k, &pose, &settings);
         let mut voxels = VoxelMap::new(VoxelConfig::default(), k);
         voxels.step(&frame.depth, DEPTH_SCALE as f64, &pose);
         let mut ltm = TraversabilityMap::new(TraversabilityConfig::default(), &voxels);

@@ -188,6 +188,20 @@ impl Renderer {
         self.faces.len()
     }
 
+    /// One view of `level` from `world_from_camera`, with a renderer built
+    /// for it (the `render` command, tests): for a sequence, keep a
+    /// [`Renderer`] and render into one frame.
+    pub fn render_once(
+        level: &LevelScene,
+        intrinsics: Intrinsics,
+        world_from_camera: &Isometry3<f64>,
+        settings: &RenderSettings,
+    ) -> RgbdFrame {
+        let mut frame = RgbdFrame::new(&intrinsics);
+        Renderer::new(level, intrinsics).render_into(world_from_camera, settings, &mut frame);
+        frame
+    }
+
     /// Renders the view from `world_from_camera` into `out` (sized for the
     /// intrinsics; see [`RgbdFrame::new`]).
     pub fn render_into(
