@@ -23,6 +23,7 @@
 //! the proximity distance ahead (in the body's corridor); no path to the
 //! goal; the map ahead unknown (no path cell confirmed visible).
 
+use nalgebra::Vector2;
 use serde::Serialize;
 use wayfinder_api::Cue;
 
@@ -89,6 +90,17 @@ pub struct CueConfig {
     pub user_turn_rate_rps: f64,
     /// How fast the user's turn starts and stops, rad/s^2 (360 deg/s^2).
     pub user_turn_accel_rps2: f64,
+    /// The user's walking speed on Straight, m/s (1.0: the simulated
+    /// walker).
+    pub user_walk_speed_mps: f64,
+    /// The user's speed while turning, m/s (0.3: a turn cue is walked as
+    /// an arc of about 0.3 m radius, not on the spot).
+    pub user_turn_speed_mps: f64,
+    /// How fast the user speeds up, m/s^2 (1.0).
+    pub user_accel_mps2: f64,
+    /// How fast the user slows down, m/s^2 (2.0: from walking speed the
+    /// user stops 0.25 m on, after the reaction time's 0.3 m).
+    pub user_decel_mps2: f64,
 }
 
 impl Default for CueConfig {
@@ -100,6 +112,10 @@ impl Default for CueConfig {
             reaction_s: 0.3,
             user_turn_rate_rps: 60f64.to_radians(),
             user_turn_accel_rps2: 360f64.to_radians(),
+            user_walk_speed_mps: 1.0,
+            user_turn_speed_mps: 0.3,
+            user_accel_mps2: 1.0,
+            user_decel_mps2: 2.0,
         }
     }
 }
@@ -121,9 +137,13 @@ pub struct CueGenerator {
     last_t_s: f64,
 }
 
-/// Cue changes remembered for the turn prediction (more than a reaction
-/// time's worth at 30 Hz).
-const HISTORY: usize = 16;
+/// Cue changes remembered for the user model (a cue change on every frame
+/// for two seconds at 30 Hz: [`PREDICTION_HISTORY_S`]).
+const HISTORY: usize = 64;
+
+/// The user model's time step for [`CueGenerator::predict_motion`], s (1 cm
+/// at walking speed).
+pub const MOTION_STEP_S: f64 = 0.01;
 
 /// How far back the user model starts (it assumes the user was not turning
 /// then), s.
@@ -304,8 +324,88 @@ impl CueGenerator {
         Some((*cue, t + self.config.reaction_s))
     }
 
-    /// Notes a cue given at `t_s` (only changes are kept).
+    /// The way the user's body will move if `cue` is given at `t_s`, held
+    /// for `hold_s` and followed by Stop & Scan: the model of the user
+    /// ([`CueConfig`]'s reaction time, speeds, turn rate and their ramps),
+    /// run from the cues already given (from rest [`PREDICTION_HISTORY_S`]
+    /// back) until the body stands still. `visit` gets each position on the
+    /// way every [`MOTION_STEP_S`], in the body's frame at `t_s` (x
+    /// forward, y to the left, metres), with its heading (rad,
+    /// counter-clockwise); the first `false` it returns ends the run, and
+    /// is returned.
+    ///
+    /// Stop & Scan after one frame is the worst case the next frame can
+    /// still change: a cue whose run ends clear leaves the next frame a
+    /// way to stop in time.
+    pub fn predict_motion(
+        &self,
+        t_s: f64,
+        cue: Cue,
+        hold_s: f64,
+        mut visit: impl FnMut(Vector2<f64>, f64) -> bool,
+    ) -> bool {
+        let c = &self.config;
+        let command = |given: Option<Cue>| -> (f64, f64) {
+            match given {
+                Some(Cue::Straight) => (c.user_walk_speed_mps, 0.0),
+                Some(Cue::TurnLeft) => (c.user_turn_speed_mps, c.user_turn_rate_rps),
+                Some(Cue::TurnRight) => (c.user_turn_speed_mps, -c.user_turn_rate_rps),
+                _ => (0.0, 0.0),
+            }
+        };
+        let dt = MOTION_STEP_S;
+        let first = self.history[..self.history_len]
+            .first()
+            .map_or(t_s, |&(t, _)| t);
+        let mut tau = first.max(t_s - PREDICTION_HISTORY_S).min(t_s);
+        let (mut v, mut w) = (0.0, 0.0);
+        let (mut at, mut heading) = (Vector2::zeros(), 0.0);
+        let end = t_s + c.reaction_s + hold_s;
+        // At most this long after the last command (slowing from any speed
+        // and turn rate takes less).
+        let settle = c.user_walk_speed_mps / c.user_decel_mps2
+            + c.user_turn_rate_rps / c.user_turn_accel_rps2
+            + dt;
+        while tau < end + settle {
+            let acted = tau - c.reaction_s;
+            let (cv, cw) = if acted >= t_s + hold_s {
+                (0.0, 0.0)
+            } else if acted >= t_s {
+                command(Some(cue))
+            } else {
+                command(self.acting_on(tau).map(|a| a.0))
+            };
+            let dv = cv - v;
+            let max_dv = if dv > 0.0 {
+                c.user_accel_mps2
+            } else {
+                c.user_decel_mps2
+            } * dt;
+            v += dv.clamp(-max_dv, max_dv);
+            let max_dw = c.user_turn_accel_rps2 * dt;
+            w += (cw - w).clamp(-max_dw, max_dw);
+            tau += dt;
+            if tau > t_s {
+                heading += w * dt;
+                at += Vector2::new(heading.cos(), heading.sin()) * (v * dt);
+                if !visit(at, heading) {
+                    return false;
+                }
+            }
+            if tau >= end && v <= 0.0 && w == 0.0 {
+                break;
+            }
+        }
+        true
+    }
+
+    /// Notes a cue given at `t_s` (only changes are kept; a cue given
+    /// again at the same instant replaces the one before it, which the
+    /// user never felt).
     fn record(&mut self, t_s: f64, cue: Cue) {
+        if self.history_len > 0 && self.history[self.history_len - 1].0 == t_s {
+            self.history_len -= 1;
+        }
         if self.history_len > 0 && self.history[self.history_len - 1].1 == cue {
             return;
         }
@@ -473,6 +573,70 @@ mod tests {
         let mut g = CueGenerator::new(CueConfig::default());
         g.stop(0.0);
         assert_eq!(g.steer_predicted_facing(deg(2.0), 1.0, true), Cue::Straight);
+    }
+
+    #[test]
+    fn the_user_model_walks_on_for_the_reaction_time_then_brakes() {
+        let mut g = CueGenerator::new(CueConfig::default());
+        // Straight since 0 s: walking at 1 m/s by 1 s.
+        for f in 0..=60 {
+            assert_eq!(g.steer_predicted(0.0, f as f64 / 30.0), Cue::Straight);
+        }
+        let mut end = Vector2::zeros();
+        assert!(g.predict_motion(2.0, Cue::StopScan, 0.0, |p, heading| {
+            assert_eq!(heading, 0.0);
+            end = p;
+            true
+        }));
+        // 0.3 m on before the Stop is acted on, then 0.25 m of braking at
+        // 2 m/s^2.
+        assert!((end.x - 0.55).abs() < 0.02, "{end}");
+        assert_eq!(end.y, 0.0);
+        // Held another 0.5 s: 0.5 m further.
+        g.predict_motion(2.0, Cue::Straight, 0.5, |p, _| {
+            end = p;
+            true
+        });
+        assert!((end.x - 1.05).abs() < 0.02, "{end}");
+        // `visit` saying no ends the run (1 cm a step at 1 m/s).
+        let mut steps = 0;
+        assert!(!g.predict_motion(2.0, Cue::StopScan, 0.0, |p, _| {
+            steps += 1;
+            p.x < 0.1
+        }));
+        assert!((10..=12).contains(&steps), "{steps}");
+    }
+
+    #[test]
+    fn a_turn_from_rest_is_an_arc_to_its_side() {
+        let mut g = CueGenerator::new(CueConfig::default());
+        g.stop(0.0);
+        let (mut end, mut heading) = (Vector2::zeros(), 0.0);
+        g.predict_motion(1.0, Cue::TurnLeft, 1.0, |p, h| {
+            (end, heading) = (p, h);
+            true
+        });
+        // A second of turning at 60 deg/s (the ramps up and down cancel):
+        // 60 degrees, along an arc of about 0.3 m radius to the left.
+        assert!((heading.to_degrees() - 60.0).abs() < 1.0, "{heading}");
+        assert!(end.x > 0.1 && end.y > 0.05 && end.norm() < 0.35, "{end}");
+        // Turning right mirrors it.
+        g.predict_motion(1.0, Cue::TurnRight, 1.0, |p, h| {
+            (end, heading) = (p, h);
+            true
+        });
+        assert!((heading.to_degrees() + 60.0).abs() < 1.0, "{heading}");
+        assert!(end.y < -0.05, "{end}");
+    }
+
+    #[test]
+    fn a_cue_replaced_at_the_same_instant_was_never_given() {
+        let mut g = CueGenerator::new(CueConfig::default());
+        g.stop(0.0);
+        assert_eq!(g.steer_predicted(deg(-40.0), 1.0), Cue::TurnLeft);
+        g.stop(1.0);
+        assert_eq!(g.acting_on(1.5), Some((Cue::StopScan, 0.3)));
+        assert_eq!(g.pending_rotation(1.0), 0.0);
     }
 
     #[test]

@@ -87,6 +87,12 @@ pub struct NavigatorConfig {
     /// then drifted to 10-15 cm off, and 12 % of the free cells were
     /// marked occupied.
     pub floor_levelling_gain: Option<f64>,
+    /// For a new destination, Stop & Scan this long before the first step,
+    /// s (2: one sweep of the simulated walker's head, 45 degrees each
+    /// way). Measured reason: 11 of the course's 17 collisions (seed 1, 20
+    /// pairs) came in the first 6 s, the first turn's arc meeting a door's
+    /// frame or a wall beside the start that no frame had shown.
+    pub start_scan_s: f64,
 }
 
 impl NavigatorConfig {
@@ -116,6 +122,7 @@ impl Default for NavigatorConfig {
             plan_work_per_frame: None,
             heading_from_walls: Some(HeadingFromWalls::default()),
             floor_levelling_gain: Some(0.05),
+            start_scan_s: 2.0,
         }
     }
 }
@@ -248,6 +255,9 @@ pub struct Navigator {
     bump: Option<(Vector2<f64>, f64)>,
     /// The previous frame's time, s, and pose: how fast the head turns.
     last_estimate: Option<(f64, Isometry3<f64>)>,
+    /// The first scan for a new destination: `Some(None)` until it starts,
+    /// then until when it lasts, s.
+    start_scan: Option<Option<f64>>,
 }
 
 impl Navigator {
@@ -289,6 +299,7 @@ impl Navigator {
             straight_since: None,
             bump: None,
             last_estimate: None,
+            start_scan: None,
         }
     }
 
@@ -297,6 +308,7 @@ impl Navigator {
         self.goal = Some(goal);
         self.planned = false;
         self.waypoints.clear();
+        self.start_scan = Some(None);
     }
 
     /// The global map.
@@ -546,16 +558,24 @@ impl Navigator {
     /// while it stays unblocked, so the plan is not restarted every frame.
     fn goal_cell(&self, goal_m: Vector2<f64>) -> Option<(usize, usize)> {
         let goal = self.gtm.cell_of(goal_m)?;
-        if !self.weights.is_blocked(goal.0, goal.1) {
+        let inflation = self.weights.inflation_units();
+        let clear = |c: (usize, usize)| self.chamfer.units(c.0, c.1) >= inflation;
+        if clear(goal) {
             return Some(goal);
         }
         if let Some(g) = self.planner.goal().filter(|_| self.planned)
-            && !self.weights.is_blocked(g.0, g.1)
+            && clear(g)
             && (self.gtm.centre(g) - goal_m).norm() <= GOAL_SNAP_M
         {
             return Some(g);
         }
-        Some(self.nearest_unblocked(goal, GOAL_SNAP_M).unwrap_or(goal))
+        // Where the body stands clear by the inflation's margin, else
+        // where it fits at all (a narrow place).
+        Some(
+            self.nearest_where(goal, GOAL_SNAP_M, clear)
+                .or_else(|| self.nearest_unblocked(goal, GOAL_SNAP_M))
+                .unwrap_or(goal),
+        )
     }
 
     /// Where Arrived is judged: the goal, or the cell the plan leads to when
@@ -572,7 +592,18 @@ impl Navigator {
     /// The nearest cell to `here` within `radius_m` that is not blocked
     /// (`here` itself if it is not); ties go to the first in row order.
     fn nearest_unblocked(&self, here: (usize, usize), radius_m: f64) -> Option<(usize, usize)> {
-        if !self.weights.is_blocked(here.0, here.1) {
+        self.nearest_where(here, radius_m, |(i, j)| !self.weights.is_blocked(i, j))
+    }
+
+    /// The nearest cell to `here` within `radius_m` for which `ok` holds
+    /// (`here` itself if it does); ties go to the first in row order.
+    fn nearest_where(
+        &self,
+        here: (usize, usize),
+        radius_m: f64,
+        ok: impl Fn((usize, usize)) -> bool,
+    ) -> Option<(usize, usize)> {
+        if ok(here) {
             return Some(here);
         }
         let r = (radius_m / self.gtm.cell_m()).ceil() as i64;
@@ -588,10 +619,7 @@ impl Navigator {
                     continue;
                 }
                 let d = di * di + dj * dj;
-                if d <= r * r
-                    && !self.weights.is_blocked(i as usize, j as usize)
-                    && best.is_none_or(|(bd, _)| d < bd)
-                {
+                if d <= r * r && best.is_none_or(|(bd, _)| d < bd) && ok((i as usize, j as usize)) {
                     best = Some((d, (i as usize, j as usize)));
                 }
             }
@@ -619,6 +647,16 @@ impl Navigator {
         if t_s < self.alert_until_s {
             return Some(StopReason::ObstacleAhead);
         }
+        // Before the first step, one whole scan: the camera sees neither the
+        // floor within about 2 m nor what stands beside the user, and the
+        // first turn is walked as an arc through there.
+        if let Some(scan) = &mut self.start_scan {
+            let until = *scan.get_or_insert(t_s + self.config.start_scan_s);
+            if t_s < until {
+                return Some(StopReason::MapUnknownAhead);
+            }
+            self.start_scan = None;
+        }
         let map = MapView {
             gtm: &self.gtm,
             chamfer: &self.chamfer,
@@ -641,7 +679,8 @@ impl Navigator {
                 if theta.abs() >= self.cues.config().theta2_rad {
                     out.cue = self.cues.steer_predicted(theta, t_s);
                     if out.cue != Cue::Straight {
-                        return None;
+                        return (!self.motion_is_clear(t_s, position, heading, out.cue))
+                            .then_some(StopReason::ObstacleAhead);
                     }
                 }
             }
@@ -671,7 +710,50 @@ impl Navigator {
             self.alert_until_s = t_s + self.config.alert_hold_s;
             return Some(StopReason::ObstacleAhead);
         }
+        // The cue must leave the user a way to stop short of what is mapped
+        // (the alert above looks a fixed distance ahead; this follows the
+        // way the user will actually move, turns' arcs included).
+        if !self.motion_is_clear(t_s, position, heading, out.cue) {
+            return Some(StopReason::ObstacleAhead);
+        }
         None
+    }
+
+    /// Whether `cue`, given at `t_s` to a user at `position` whose body
+    /// faces `heading`, leaves them a way to stop clear: the body's centre,
+    /// moved as the user model predicts for the cue held for
+    /// [`MOTION_HOLD_S`] and then Stop & Scan
+    /// ([`CueGenerator::predict_motion`]), never enters a blocked cell
+    /// (within the body's radius of an obstacle: where the plan never
+    /// goes) nearer to an obstacle than the cell it starts in. A user
+    /// already there (beside a wall after a slide, or placed there by a
+    /// pose's error) may move along or away, not closer.
+    ///
+    /// Measured (course, 20 pairs, seed 1): holding the user to the
+    /// inflation's margin instead (0.30 m), 3 of the 20 runs stood still
+    /// beside a chair or the water fountain until the time limit, every
+    /// cue refused (a margin leaves the body's centre 0.1 m of the 0.7 m
+    /// gaps there); relaxed to the plan's own clearance over the next 1.5
+    /// m, the batch's first 2 runs did the same.
+    fn motion_is_clear(&self, t_s: f64, position: Vector2<f64>, heading: f64, cue: Cue) -> bool {
+        let Some(start) = self.gtm.cell_of(position) else {
+            return true;
+        };
+        let start_units = self.chamfer.units(start.0, start.1);
+        let (sin, cos) = heading.sin_cos();
+        let mut last = start;
+        self.cues.predict_motion(t_s, cue, MOTION_HOLD_S, |d, _| {
+            let p = position + Vector2::new(cos * d.x - sin * d.y, sin * d.x + cos * d.y);
+            let Some(cell) = self.gtm.cell_of(p) else {
+                return false;
+            };
+            if cell == last {
+                return true;
+            }
+            last = cell;
+            !self.weights.is_blocked(cell.0, cell.1)
+                || self.chamfer.units(cell.0, cell.1) >= start_units
+        })
     }
 
     /// The stall check: Straight for [`STALL_S`] without moving
@@ -702,13 +784,13 @@ impl Navigator {
         }
         self.straight_since = None;
         self.alert_until_s = t_s + self.config.alert_hold_s;
-        // Standing where the map already blocks, the stall is explained by
-        // what is mapped (the body touches a mapped wall or chair); a bump
+        // Standing within the inflation of what is mapped, the stall is
+        // explained by it (the body touches a mapped wall or chair); a bump
         // then would only wall the user in.
         let explained = self
             .gtm
             .cell_of(position)
-            .is_none_or(|(i, j)| self.weights.is_blocked(i, j));
+            .is_none_or(|(i, j)| self.chamfer.units(i, j) < self.weights.inflation_units());
         if !explained {
             self.bump = Some((position, heading));
         }
@@ -723,6 +805,10 @@ impl Navigator {
         (k > 0).then(|| self.gtm.centre(self.path[k]))
     }
 }
+
+/// How long a cue is assumed held before the next frame can change it, s
+/// (two frames at 30 Hz: one may be dropped).
+pub const MOTION_HOLD_S: f64 = 2.0 / 30.0;
 
 /// A budget for [`NavigatorConfig::plan_work_per_frame`]: open-list entries
 /// a D* Lite repair may take per frame (expanded or dropped as stale; about
@@ -928,14 +1014,19 @@ mod tests {
         );
     }
 
+    /// A navigator at (5, 5) facing +x, without the start scan (tested on
+    /// its own: the other tests are about what comes after it).
     fn navigator() -> (Navigator, Intrinsics, Isometry3<f64>) {
+        navigator_with(NavigatorConfig {
+            start_scan_s: 0.0,
+            ..NavigatorConfig::default()
+        })
+    }
+
+    fn navigator_with(config: NavigatorConfig) -> (Navigator, Intrinsics, Isometry3<f64>) {
         let k = Intrinsics::simulated_fr1();
         let pose = world_from_camera(Vector3::new(5.0, 5.0, 1.6), 0.0, 15f64.to_radians(), 0.0);
-        (
-            Navigator::new(NavigatorConfig::default(), k, [20.0, 10.0], pose),
-            k,
-            pose,
-        )
+        (Navigator::new(config, k, [20.0, 10.0], pose), k, pose)
     }
 
     #[test]
@@ -1060,7 +1151,13 @@ mod tests {
     fn on_known_floor(
         obstacles: &[Vector2<f64>],
     ) -> (Navigator, Vec<u8>, Vec<u16>, Isometry3<f64>) {
-        let (mut nav, k, pose) = navigator();
+        on_known_floor_with(navigator(), obstacles)
+    }
+
+    fn on_known_floor_with(
+        (mut nav, k, pose): (Navigator, Intrinsics, Isometry3<f64>),
+        obstacles: &[Vector2<f64>],
+    ) -> (Navigator, Vec<u8>, Vec<u16>, Isometry3<f64>) {
         let (rgb, depth) = blank(&k);
         nav.gtm.begin_update();
         let (miss, hit) = (nav.gtm.rule().miss, nav.gtm.rule().hit);
@@ -1107,6 +1204,112 @@ mod tests {
         );
         assert!((stall as f64 / 30.0 - STALL_S).abs() < 0.1, "{stall}");
         (nav, cues, stall)
+    }
+
+    /// A wall of mapped cells across the floor at `x` (y 3-7 m).
+    fn wall_across(x: f64) -> Vec<Vector2<f64>> {
+        (0..80)
+            .map(|k| Vector2::new(x, 3.0 + k as f64 * 0.05))
+            .collect()
+    }
+
+    #[test]
+    fn a_new_destination_starts_with_one_whole_scan() {
+        let (mut nav, rgb, depth, pose) =
+            on_known_floor_with(navigator_with(NavigatorConfig::default()), &[]);
+        nav.set_goal(Vector2::new(15.0, 5.0));
+        let cues: Vec<_> = (0..90)
+            .map(|f| {
+                let out = nav.step(&posed(10.0 + f as f64 / 30.0, &rgb, &depth, pose));
+                (out.cue, out.stop)
+            })
+            .collect();
+        // The first 2 s: Stop & Scan, the way ahead not yet seen; then the
+        // way (straight ahead, on known floor): Straight.
+        assert!(
+            cues[..60]
+                .iter()
+                .all(|c| *c == (Cue::StopScan, Some(StopReason::MapUnknownAhead))),
+            "{cues:?}"
+        );
+        assert!(cues[61..].iter().all(|c| c.0 == Cue::Straight), "{cues:?}");
+        // A new destination scans again.
+        nav.set_goal(Vector2::new(15.0, 6.0));
+        let out = nav.step(&posed(14.0, &rgb, &depth, pose));
+        assert_eq!(out.stop, Some(StopReason::MapUnknownAhead));
+    }
+
+    /// Cues `cue` to the navigator's user model for 2 s (from rest), so that
+    /// at 2 s the model's user is acting on it.
+    fn cued_for_two_seconds(nav: &mut Navigator, cue: Cue) {
+        for f in 0..=60 {
+            let t = f as f64 / 30.0;
+            match cue {
+                Cue::Straight => nav.cues.steer_predicted(0.0, t),
+                Cue::TurnLeft => nav.cues.steer_predicted(-1.0, t),
+                _ => nav.cues.stop(t),
+            };
+        }
+    }
+
+    #[test]
+    fn a_cue_is_stopped_while_the_user_can_still_stop_short_of_a_wall() {
+        // The user at (5, 5) faces +x. Walking at 1 m/s, they walk on 0.3 m
+        // before acting on a Stop, then brake over 0.25 m: a wall whose
+        // near face is 0.5 m ahead of the body's front (beyond the fixed
+        // alert's 0.3 m) needs the Stop now.
+        let here = Vector2::new(5.0, 5.0);
+        for (wall_x, walking, clear) in
+            [(5.78, true, false), (6.3, true, true), (5.78, false, true)]
+        {
+            let (mut nav, ..) = on_known_floor(&wall_across(wall_x));
+            cued_for_two_seconds(
+                &mut nav,
+                if walking {
+                    Cue::Straight
+                } else {
+                    Cue::StopScan
+                },
+            );
+            assert_eq!(
+                nav.motion_is_clear(2.0, here, 0.0, Cue::Straight),
+                clear,
+                "wall at x = {wall_x}, walking: {walking}"
+            );
+            assert!(
+                !nav.alert
+                    .obstacle_ahead(&nav.gtm, here, Vector2::new(1.0, 0.0))
+            );
+        }
+    }
+
+    #[test]
+    fn a_turn_walked_toward_a_wall_is_stopped_in_time() {
+        // Turning at 0.3 m/s, the user goes on turning for the reaction
+        // time before a Stop is acted on: the body's centre moves about
+        // 0.13 m on, along the arc. With a wall 0.35 m ahead (its face 0.1
+        // m from the body) that is too far; the fixed alert, which only
+        // stops Straight, would not stop the turn. From rest, or with the
+        // wall further, the turn is clear.
+        let here = Vector2::new(5.0, 5.0);
+        for (wall_x, turning, clear) in
+            [(5.35, true, false), (5.35, false, true), (5.8, true, true)]
+        {
+            let (mut nav, ..) = on_known_floor(&wall_across(wall_x));
+            cued_for_two_seconds(
+                &mut nav,
+                if turning {
+                    Cue::TurnLeft
+                } else {
+                    Cue::StopScan
+                },
+            );
+            assert_eq!(
+                nav.motion_is_clear(2.0, here, 0.0, Cue::TurnLeft),
+                clear,
+                "wall at x = {wall_x}, turning: {turning}"
+            );
+        }
     }
 
     #[test]
@@ -1195,11 +1398,11 @@ mod tests {
 
     #[test]
     fn a_user_hemmed_in_between_two_obstacles_still_gets_a_plan_out() {
-        // Obstacles 0.28 m each side of the user, 0.4 m long: every cell
-        // within the body radius is blocked, the nearest free one under
-        // 0.5 m away.
+        // Obstacles 0.2 m each side of the user (a pose's error puts the
+        // body in them), 0.4 m long: every cell within the body radius is
+        // blocked, the nearest free one under 0.5 m away.
         let sides: Vec<Vector2<f64>> = (0..8)
-            .flat_map(|k| [5.28, 4.72].map(|y| Vector2::new(4.825 + 0.05 * k as f64, y)))
+            .flat_map(|k| [5.21, 4.81].map(|y| Vector2::new(4.825 + 0.05 * k as f64, y)))
             .collect();
         let (mut nav, rgb, depth, pose) = on_known_floor(&sides);
         let here = nav.gtm.cell_of(Vector2::new(5.0, 5.0)).expect("inside");
@@ -1207,22 +1410,24 @@ mod tests {
         nav.set_goal(Vector2::new(15.0, 5.0));
         let out = nav.step(&posed(0.0, &rgb, &depth, pose));
         assert_ne!(out.stop, Some(StopReason::NoPath));
+        // 10 m to the goal, plus the way out through the obstacles' narrow
+        // band (cells within the inflation cost 40 more each).
         let cost = out.path_cost_m.expect("a plan out");
-        assert!((9.5..14.0).contains(&cost), "{cost:.2}");
+        assert!((9.5..20.0).contains(&cost), "{cost:.2}");
     }
 
     #[test]
     fn a_stall_beside_a_mapped_wall_is_not_mapped_again() {
         // A wall mapped 0.28 m to the user's left (beside the walking line,
-        // outside the proximity alert's corridor) blocks the user's own
-        // cell: the stall is explained by the map, and no bump walls the
-        // user in.
+        // outside the proximity alert's corridor) puts the user's own cell
+        // within its inflation: the stall is explained by the map, and no
+        // bump walls the user in.
         let wall: Vec<Vector2<f64>> = (0..20)
             .map(|k| Vector2::new(4.5 + 0.05 * k as f64, 5.28))
             .collect();
         let (nav, _, _) = stand_on_straight(&wall);
         let here = nav.gtm.cell_of(Vector2::new(5.0, 5.0)).expect("inside");
-        assert!(nav.weights.is_blocked(here.0, here.1));
+        assert!(nav.chamfer.units(here.0, here.1) < nav.weights.inflation_units());
         for p in [Vector2::new(5.3, 5.0), Vector2::new(5.28, 4.85)] {
             let (i, j) = nav.gtm.cell_of(p).expect("inside");
             assert!(!nav.gtm.is_obstacle(i, j), "bumped at {p:?}");

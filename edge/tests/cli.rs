@@ -362,9 +362,15 @@ fn navigation_pipeline_allocates_nothing_per_frame_after_warm_up() {
             pose_override: Some(pose),
         })
     };
-    // Warm-up: the walk's region is seen once (map tiles, buffers, the
-    // planner's open list).
-    for (f, p) in frames.iter().zip(&poses) {
+    // Warm-up: the walk's region is seen three times (map tiles, buffers, the
+    // planner's open list), 4 s: past the 2 s start scan, so the first
+    // waypoints and cues after it are part of the warm-up too.
+    for (f, p) in frames
+        .iter()
+        .chain(&frames)
+        .chain(&frames)
+        .zip(poses.iter().chain(&poses).chain(&poses))
+    {
         step(&mut nav, f, *p);
     }
     let before = allocations();
@@ -428,7 +434,13 @@ fn the_live_loop_allocates_nothing_per_frame_after_warm_up() {
         assert!(observer.frame(&frame).is_continue());
         out.path_cost_m.is_some() as usize
     };
-    for (f, p) in frames.iter().zip(&poses) {
+    // Warm-up past the 2 s start scan, as above.
+    for (f, p) in frames
+        .iter()
+        .chain(&frames)
+        .chain(&frames)
+        .zip(poses.iter().chain(&poses).chain(&poses))
+    {
         step(&mut nav, f, *p);
     }
     let before = allocations();

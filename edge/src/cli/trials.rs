@@ -4,7 +4,7 @@
 //!
 //! Results go to `--out`: `trials.jsonl` (one row per run, appended as runs
 //! finish, so an interrupted batch resumes where it stopped), `summary.md`
-//! and `summary.json`; with `--maps`, a map picture per run.
+//! and `summary.json`; with `--maps`, a map picture per run; with `--reports`, each run's whole report with its trace.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -45,6 +45,11 @@ pub struct TrialsArgs {
     /// Also write a map picture per run (map-BUILDING-FROM-TO-GUIDE-SEED.png).
     #[arg(long)]
     maps: bool,
+    /// Also write each run's whole report, with its frame-by-frame trace
+    /// (report-BUILDING-FROM-TO-GUIDE-SEED.json), to see where and why a
+    /// run collided or stopped.
+    #[arg(long)]
+    reports: bool,
 }
 
 /// Runs the batch.
@@ -103,7 +108,7 @@ pub fn trials(a: TrialsArgs) -> Result<()> {
         let total = specs.len();
         let mut finished = 0usize;
         let base = SimulateOptions {
-            keep_trace: a.maps,
+            keep_trace: a.maps || a.reports,
             ..SimulateOptions::default()
         };
         let slug = |s: &str| -> String {
@@ -139,6 +144,25 @@ pub fn trials(a: TrialsArgs) -> Result<()> {
                             row.mean_speed_mps,
                             row.cue_changes_per_min,
                         );
+                        let name = |kind: &str, ext: &str| {
+                            a.out.join(format!(
+                                "{kind}-{}-{}-{}-{}-{}.{ext}",
+                                slug(&building.name),
+                                slug(&spec.from),
+                                slug(&spec.to),
+                                spec.guide.name(),
+                                spec.seed
+                            ))
+                        };
+                        if a.reports {
+                            let json = name("report", "json");
+                            let written = serde_json::to_vec(&sim.report)
+                                .map_err(std::io::Error::other)
+                                .and_then(|bytes| std::fs::write(&json, bytes));
+                            if let Err(e) = written {
+                                eprintln!("cannot write {}: {e}", json.display());
+                            }
+                        }
                         if a.maps
                             && let (Some(nav), Some(from), Some(to)) = (
                                 &sim.navigator,
@@ -146,14 +170,7 @@ pub fn trials(a: TrialsArgs) -> Result<()> {
                                 building.find_poi(&spec.to),
                             )
                         {
-                            let png = a.out.join(format!(
-                                "map-{}-{}-{}-{}-{}.png",
-                                slug(&building.name),
-                                slug(&spec.from),
-                                slug(&spec.to),
-                                spec.guide.name(),
-                                spec.seed
-                            ));
+                            let png = name("map", "png");
                             if let Err(e) = closed_loop::map_picture(
                                 nav,
                                 &sim.report.trace,

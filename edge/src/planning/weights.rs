@@ -2,9 +2,14 @@
 //! the cell's state and its chamfer distance to obstacles, kept up to date
 //! incrementally and reporting which cells changed (for D* Lite).
 //!
-//! - blocked (0): within `inflation_m` of a non-traversable cell (the body
-//!   radius plus a margin: obstacles are inflated so that a path of cell
-//!   centres keeps the body clear);
+//! - blocked (0): within `narrow_m` of a non-traversable cell (the body
+//!   radius: the body cannot be there);
+//! - `narrow_extra` more, within `inflation_m` (the body radius plus a
+//!   margin for the cell size and the pose's error): a path keeps the body
+//!   clear of obstacles by the margin where it can, and squeezes through a
+//!   passage the margin would close (the mobility course's 0.7 m gaps
+//!   beside its chairs leave the body's centre 0.1 m free at 0.30 m, and a
+//!   cell of noise closes them) only where there is no other way;
 //! - 1: known free floor;
 //! - `unknown_weight`: not yet seen (passable at a higher cost, so the plan
 //!   can go where the camera has not looked yet, preferring known floor);
@@ -31,6 +36,17 @@ pub struct WeightConfig {
     /// wide); the proximity alert watches 80 % of the body's width, so a
     /// path at the inflation distance leaves it 10 cm of slack.
     pub inflation_m: f64,
+    /// Cells nearer than this to an obstacle are blocked, m; between this
+    /// and `inflation_m` they cost `narrow_extra` more. 0.30 by default
+    /// (the inflation: no narrow band). At the body's radius (0.25) the
+    /// course's "no path" stands beside the chairs ended (20 pairs, seed
+    /// 1), but the pipeline then allocated once per 40 frames on the office
+    /// walk of the allocation test (the planner's queue, not yet found),
+    /// so it is not the default.
+    pub narrow_m: f64,
+    /// Extra weight of a cell within the inflation but not blocked (40: a
+    /// metre of such cells costs as much as 40 m of open floor).
+    pub narrow_extra: u8,
     /// Cells nearer than this to an obstacle cost more, m (a blind user
     /// walking on cues wanders by tens of centimetres: 0.8 m keeps a 2 m
     /// corridor's path in its middle).
@@ -45,6 +61,8 @@ impl Default for WeightConfig {
     fn default() -> Self {
         WeightConfig {
             inflation_m: 0.30,
+            narrow_m: 0.30,
+            narrow_extra: 40,
             clearance_m: 0.8,
             near_extra: 4,
             unknown_weight: 3,
@@ -57,6 +75,7 @@ impl Default for WeightConfig {
 pub struct PlanningWeights {
     config: WeightConfig,
     inflation_units: u16,
+    narrow_units: u16,
     clearance_units: u16,
     weights: TiledGrid<u8>,
     changed: Vec<(usize, usize)>,
@@ -69,6 +88,7 @@ impl PlanningWeights {
         PlanningWeights {
             config,
             inflation_units: units(config.inflation_m),
+            narrow_units: units(config.narrow_m.min(config.inflation_m)),
             clearance_units: units(config.clearance_m),
             weights: TiledGrid::new(gtm.width(), gtm.height(), config.unknown_weight),
             changed: Vec::with_capacity(1 << 14),
@@ -89,7 +109,7 @@ impl PlanningWeights {
     #[inline]
     pub fn weight_of(&self, gtm: &GlobalMap, chamfer: &ChamferMap, i: usize, j: usize) -> u8 {
         let d = chamfer.units(i, j);
-        if d < self.inflation_units {
+        if d < self.narrow_units {
             return 0;
         }
         let base = match gtm.planning_state(i, j) {
@@ -97,7 +117,9 @@ impl PlanningWeights {
             CellState::Unknown => self.config.unknown_weight,
             CellState::NonTraversable => return 0,
         };
-        if d < self.clearance_units {
+        if d < self.inflation_units {
+            base + self.config.near_extra + self.config.narrow_extra
+        } else if d < self.clearance_units {
             let span = (self.clearance_units - self.inflation_units).max(1) as u32;
             let extra =
                 (self.config.near_extra as u32 * (self.clearance_units - d) as u32).div_ceil(span);
@@ -107,10 +129,16 @@ impl PlanningWeights {
         }
     }
 
-    /// Whether a cell is blocked (an obstacle or within the inflation).
+    /// Whether a cell is blocked (an obstacle or within the body's radius
+    /// of one).
     #[inline]
     pub fn is_blocked(&self, i: usize, j: usize) -> bool {
         self.weights.get(i, j) == 0
+    }
+
+    /// The inflation, in chamfer units.
+    pub fn inflation_units(&self) -> u16 {
+        self.inflation_units
     }
 
     /// Re-weighs the cells the last map update touched; [`changed`] lists
@@ -155,7 +183,13 @@ mod tests {
     #[test]
     fn obstacles_are_inflated_and_free_floor_is_cheapest() {
         let mut gtm = GlobalMap::new(4.0, 4.0, 0.05, FusionRule::default());
-        let w0 = PlanningWeights::new(WeightConfig::default(), &gtm);
+        let w0 = PlanningWeights::new(
+            WeightConfig {
+                narrow_m: 0.25,
+                ..WeightConfig::default()
+            },
+            &gtm,
+        );
         let mut chamfer = ChamferMap::new(&gtm, w0.needed_chamfer_cells());
         let mut w = w0;
         gtm.begin_update();
@@ -170,8 +204,11 @@ mod tests {
         chamfer.update(&gtm);
         w.update(&gtm, &chamfer);
         assert_eq!(w.weight(40, 40), 0);
-        // 0.25 m away: inside the 0.30 m inflation.
-        assert_eq!(w.weight(45, 40), 0);
+        // 0.20 m away: within the body's 0.25 m radius, blocked.
+        assert_eq!(w.weight(44, 40), 0);
+        // 0.25 m away: inside the 0.30 m inflation, passable at a price.
+        assert_eq!(w.weight(45, 40), 3 + 4 + 40);
+        assert!(!w.is_blocked(45, 40));
         // 0.40 m away, unknown and near: 3 + ceil(4 (48 - 24) / (48 - 18)).
         assert_eq!(w.weight(48, 40), 3 + 4);
         // 0.70 m away: 3 + ceil(4 * 6 / 30) = 3 + 1; 0.8 m: no extra.
@@ -180,6 +217,7 @@ mod tests {
         // Known floor far from obstacles: 1; unknown: 3.
         assert_eq!(w.weight(5, 20), 1);
         assert_eq!(w.weight(5, 60), 3);
+        assert!(w.changed().contains(&(44, 40)));
         assert!(w.changed().contains(&(45, 40)));
     }
 }
