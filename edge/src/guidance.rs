@@ -283,34 +283,57 @@ impl CueGenerator {
     /// now until the turn has stopped; the rotation after now is returned.
     pub fn pending_rotation(&self, t_s: f64) -> f64 {
         let c = &self.config;
-        let Some(&(first_t, _)) = self.history[..self.history_len].first() else {
+        let Some(mut tau) = self.model_start(t_s) else {
             return 0.0;
-        };
-        // From now on the cue is assumed Straight.
-        let commanded = |tau: f64| -> f64 {
-            if tau - c.reaction_s >= t_s {
-                return 0.0;
-            }
-            match self.acting_on(tau) {
-                Some((Cue::TurnLeft, _)) => c.user_turn_rate_rps,
-                Some((Cue::TurnRight, _)) => -c.user_turn_rate_rps,
-                _ => 0.0,
-            }
         };
         let dt = 1.0 / PREDICTION_HZ;
         let max_dw = c.user_turn_accel_rps2 * dt;
-        let mut tau = first_t.max(t_s - PREDICTION_HISTORY_S);
         let mut w = 0.0;
         let mut rotation = 0.0;
         let end = t_s + c.reaction_s + c.user_turn_rate_rps / c.user_turn_accel_rps2 + dt;
         while tau < end {
-            w += (commanded(tau) - w).clamp(-max_dw, max_dw);
+            // From now on the cue is assumed Straight.
+            let (_, rate) = self.commanded(tau, t_s, Cue::Straight, f64::INFINITY);
+            w += (rate - w).clamp(-max_dw, max_dw);
             if tau >= t_s {
                 rotation += w * dt;
             }
             tau += dt;
         }
         rotation
+    }
+
+    /// Where the user model starts for a prediction at `t_s`: the first cue
+    /// remembered, at most [`PREDICTION_HISTORY_S`] back (the user at rest
+    /// then); `None` before any cue.
+    fn model_start(&self, t_s: f64) -> Option<f64> {
+        let &(first_t, _) = self.history[..self.history_len].first()?;
+        Some(first_t.max(t_s - PREDICTION_HISTORY_S))
+    }
+
+    /// The speed (m/s) and counter-clockwise turn rate (rad/s) the user
+    /// model acts on at `tau` if `cue` is given at `t_s` and held for
+    /// `hold_s`, then Stop & Scan: the cues remembered before the reaction
+    /// time has passed since `t_s`.
+    fn commanded(&self, tau: f64, t_s: f64, cue: Cue, hold_s: f64) -> (f64, f64) {
+        let c = &self.config;
+        let acted = tau - c.reaction_s;
+        let given = if acted >= t_s + hold_s {
+            Cue::StopScan
+        } else if acted >= t_s {
+            cue
+        } else {
+            match self.acting_on(tau) {
+                Some((given, _)) => given,
+                None => Cue::StopScan,
+            }
+        };
+        match given {
+            Cue::Straight => (c.user_walk_speed_mps, 0.0),
+            Cue::TurnLeft => (c.user_turn_speed_mps, c.user_turn_rate_rps),
+            Cue::TurnRight => (c.user_turn_speed_mps, -c.user_turn_rate_rps),
+            Cue::StopScan | Cue::Arrived => (0.0, 0.0),
+        }
     }
 
     /// The cue the user is acting on at `t_s` by the model of the user (the
@@ -345,19 +368,8 @@ impl CueGenerator {
         mut visit: impl FnMut(Vector2<f64>, f64) -> bool,
     ) -> bool {
         let c = &self.config;
-        let command = |given: Option<Cue>| -> (f64, f64) {
-            match given {
-                Some(Cue::Straight) => (c.user_walk_speed_mps, 0.0),
-                Some(Cue::TurnLeft) => (c.user_turn_speed_mps, c.user_turn_rate_rps),
-                Some(Cue::TurnRight) => (c.user_turn_speed_mps, -c.user_turn_rate_rps),
-                _ => (0.0, 0.0),
-            }
-        };
         let dt = MOTION_STEP_S;
-        let first = self.history[..self.history_len]
-            .first()
-            .map_or(t_s, |&(t, _)| t);
-        let mut tau = first.max(t_s - PREDICTION_HISTORY_S).min(t_s);
+        let mut tau = self.model_start(t_s).map_or(t_s, |t| t.min(t_s));
         let (mut v, mut w) = (0.0, 0.0);
         let (mut at, mut heading) = (Vector2::zeros(), 0.0);
         let end = t_s + c.reaction_s + hold_s;
@@ -367,14 +379,7 @@ impl CueGenerator {
             + c.user_turn_rate_rps / c.user_turn_accel_rps2
             + dt;
         while tau < end + settle {
-            let acted = tau - c.reaction_s;
-            let (cv, cw) = if acted >= t_s + hold_s {
-                (0.0, 0.0)
-            } else if acted >= t_s {
-                command(Some(cue))
-            } else {
-                command(self.acting_on(tau).map(|a| a.0))
-            };
+            let (cv, cw) = self.commanded(tau, t_s, cue, hold_s);
             let dv = cv - v;
             let max_dv = if dv > 0.0 {
                 c.user_accel_mps2

@@ -93,6 +93,10 @@ pub struct NavigatorConfig {
     /// pairs) came in the first 6 s, the first turn's arc meeting a door's
     /// frame or a wall beside the start that no frame had shown.
     pub start_scan_s: f64,
+    /// Check every cue that moves the user against the map with the user
+    /// model (`Navigator::motion_is_clear`); `false` only to measure
+    /// without it.
+    pub motion_check: bool,
 }
 
 impl NavigatorConfig {
@@ -123,6 +127,7 @@ impl Default for NavigatorConfig {
             heading_from_walls: Some(HeadingFromWalls::default()),
             floor_levelling_gain: Some(0.05),
             start_scan_s: 2.0,
+            motion_check: true,
         }
     }
 }
@@ -478,6 +483,17 @@ impl Navigator {
         let t6 = Instant::now();
         out.times.planning_ms = ms(t5, t6);
         let stop = stop.or_else(|| self.guide(frame.t_s, tracking, position, heading, &mut out));
+        // A cue that moves the user must leave them a way to stop short of
+        // what is mapped (the proximity alert looks a fixed distance ahead
+        // of Straight; this follows the way the user will move on any
+        // cue, turns' arcs included).
+        let moving = matches!(out.cue, Cue::Straight | Cue::TurnLeft | Cue::TurnRight);
+        let stop = stop.or_else(|| {
+            (self.config.motion_check
+                && moving
+                && !self.motion_is_clear(frame.t_s, position, heading, out.cue))
+            .then_some(StopReason::ObstacleAhead)
+        });
         let stop = stop.or_else(|| self.stalled(frame.t_s, position, heading, out.cue));
         if let Some(reason) = stop {
             out.stop = Some(reason);
@@ -679,8 +695,7 @@ impl Navigator {
                 if theta.abs() >= self.cues.config().theta2_rad {
                     out.cue = self.cues.steer_predicted(theta, t_s);
                     if out.cue != Cue::Straight {
-                        return (!self.motion_is_clear(t_s, position, heading, out.cue))
-                            .then_some(StopReason::ObstacleAhead);
+                        return None;
                     }
                 }
             }
@@ -708,12 +723,6 @@ impl Navigator {
                     .obstacle_ahead(&self.gtm, position, along(walking)))
         {
             self.alert_until_s = t_s + self.config.alert_hold_s;
-            return Some(StopReason::ObstacleAhead);
-        }
-        // The cue must leave the user a way to stop short of what is mapped
-        // (the alert above looks a fixed distance ahead; this follows the
-        // way the user will actually move, turns' arcs included).
-        if !self.motion_is_clear(t_s, position, heading, out.cue) {
             return Some(StopReason::ObstacleAhead);
         }
         None
@@ -1252,35 +1261,26 @@ mod tests {
         }
     }
 
+    /// Whether `cue` is clear for the user at (5, 5) facing +x, after 2 s
+    /// of `before`, with a wall mapped across the floor at `wall_x`.
+    fn clear_before_wall(wall_x: f64, before: Cue, cue: Cue) -> bool {
+        let (mut nav, ..) = on_known_floor(&wall_across(wall_x));
+        cued_for_two_seconds(&mut nav, before);
+        nav.motion_is_clear(2.0, Vector2::new(5.0, 5.0), 0.0, cue)
+    }
+
     #[test]
     fn a_cue_is_stopped_while_the_user_can_still_stop_short_of_a_wall() {
         // The user at (5, 5) faces +x. Walking at 1 m/s, they walk on 0.3 m
         // before acting on a Stop, then brake over 0.25 m: a wall whose
         // near face is 0.5 m ahead of the body's front (beyond the fixed
         // alert's 0.3 m) needs the Stop now.
-        let here = Vector2::new(5.0, 5.0);
-        for (wall_x, walking, clear) in
-            [(5.78, true, false), (6.3, true, true), (5.78, false, true)]
-        {
-            let (mut nav, ..) = on_known_floor(&wall_across(wall_x));
-            cued_for_two_seconds(
-                &mut nav,
-                if walking {
-                    Cue::Straight
-                } else {
-                    Cue::StopScan
-                },
-            );
-            assert_eq!(
-                nav.motion_is_clear(2.0, here, 0.0, Cue::Straight),
-                clear,
-                "wall at x = {wall_x}, walking: {walking}"
-            );
-            assert!(
-                !nav.alert
-                    .obstacle_ahead(&nav.gtm, here, Vector2::new(1.0, 0.0))
-            );
-        }
+        assert!(!clear_before_wall(5.78, Cue::Straight, Cue::Straight));
+        assert!(clear_before_wall(6.3, Cue::Straight, Cue::Straight));
+        assert!(clear_before_wall(5.78, Cue::StopScan, Cue::Straight));
+        let (nav, ..) = on_known_floor(&wall_across(5.78));
+        let (here, east) = (Vector2::new(5.0, 5.0), Vector2::new(1.0, 0.0));
+        assert!(!nav.alert.obstacle_ahead(&nav.gtm, here, east));
     }
 
     #[test]
@@ -1291,24 +1291,68 @@ mod tests {
         // m from the body) that is too far; the fixed alert, which only
         // stops Straight, would not stop the turn. From rest, or with the
         // wall further, the turn is clear.
-        let here = Vector2::new(5.0, 5.0);
-        for (wall_x, turning, clear) in
-            [(5.35, true, false), (5.35, false, true), (5.8, true, true)]
-        {
-            let (mut nav, ..) = on_known_floor(&wall_across(wall_x));
-            cued_for_two_seconds(
-                &mut nav,
-                if turning {
-                    Cue::TurnLeft
-                } else {
-                    Cue::StopScan
-                },
-            );
-            assert_eq!(
-                nav.motion_is_clear(2.0, here, 0.0, Cue::TurnLeft),
-                clear,
-                "wall at x = {wall_x}, turning: {turning}"
-            );
+        assert!(!clear_before_wall(5.35, Cue::TurnLeft, Cue::TurnLeft));
+        assert!(clear_before_wall(5.35, Cue::StopScan, Cue::TurnLeft));
+        assert!(clear_before_wall(5.8, Cue::TurnLeft, Cue::TurnLeft));
+    }
+
+    #[test]
+    fn the_navigator_stops_a_walking_user_short_of_a_post_the_alert_misses() {
+        // Walking Straight toward the goal for 2 s (as the user model
+        // walks: 0.3 s reaction, then 1 m/s^2 up to 1 m/s), then a post is
+        // mapped 0.78 m ahead: beyond the fixed alert's reach, within the
+        // 0.55 m the user needs to stop. With the check the next cue is
+        // Stop & Scan; without it, a turn around the post (walked as an arc
+        // after 0.3 s more at 1 m/s).
+        for check in [true, false] {
+            let config = NavigatorConfig {
+                start_scan_s: 0.0,
+                motion_check: check,
+                ..NavigatorConfig::default()
+            };
+            let (mut nav, rgb, depth, pose) = on_known_floor_with(navigator_with(config), &[]);
+            nav.set_goal(Vector2::new(15.0, 5.0));
+            let (mut x, mut v, dt) = (5.0, 0.0, 1.0 / 30.0);
+            let walked = |x: f64| {
+                let mut p = pose;
+                p.translation.x = x;
+                p
+            };
+            for f in 0..60 {
+                let t = f as f64 * dt;
+                let out = nav.step(&posed(t, &rgb, &depth, walked(x)));
+                assert_eq!(out.cue, Cue::Straight, "frame {f}");
+                if t >= 0.3 {
+                    v = (v + dt).min(1.0);
+                }
+                x += v * dt;
+            }
+            nav.gtm.begin_update();
+            for k in 0..5 {
+                let (i, j) = nav
+                    .gtm
+                    .cell_of(Vector2::new(x + 0.78, 4.9 + 0.05 * k as f64))
+                    .expect("inside");
+                for _ in 0..20 {
+                    nav.gtm.observe(i, j, nav.gtm.rule().hit);
+                }
+            }
+            nav.chamfer.update(&nav.gtm);
+            nav.weights.update(&nav.gtm, &nav.chamfer);
+            // As `step` tells the planner of changed cells.
+            for &c in nav.weights.changed() {
+                nav.planner.cell_changed(&nav.weights, c);
+            }
+            let out = nav.step(&posed(2.0, &rgb, &depth, walked(x)));
+            if check {
+                assert_eq!(
+                    (out.cue, out.stop),
+                    (Cue::StopScan, Some(StopReason::ObstacleAhead))
+                );
+            } else {
+                // A turn around the post, walked on at speed.
+                assert_ne!(out.cue, Cue::StopScan, "{:?}", out.stop);
+            }
         }
     }
 

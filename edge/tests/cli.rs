@@ -342,6 +342,20 @@ fn odometry_allocates_nothing_per_frame_after_warm_up() {
     assert_eq!(lost, 0, "tracking held on the slow walk");
 }
 
+/// The walk's frames and poses, replayed until the navigator's 2 s start
+/// scan is over (the walk is 40 frames at 30 Hz): the first waypoints and
+/// cues after it are part of the warm-up too.
+fn past_the_start_scan<'a>(
+    frames: &'a [RgbdFrame],
+    poses: &'a [nalgebra::Isometry3<f64>],
+) -> impl Iterator<Item = (&'a RgbdFrame, &'a nalgebra::Isometry3<f64>)> {
+    frames
+        .iter()
+        .cycle()
+        .zip(poses.iter().cycle())
+        .take(2 * frames.len())
+}
+
 #[test]
 fn navigation_pipeline_allocates_nothing_per_frame_after_warm_up() {
     use wayfinder_edge::navigator::{NavFrame, Navigator, NavigatorConfig};
@@ -362,15 +376,9 @@ fn navigation_pipeline_allocates_nothing_per_frame_after_warm_up() {
             pose_override: Some(pose),
         })
     };
-    // Warm-up: the walk's region is seen three times (map tiles, buffers, the
-    // planner's open list), 4 s: past the 2 s start scan, so the first
-    // waypoints and cues after it are part of the warm-up too.
-    for (f, p) in frames
-        .iter()
-        .chain(&frames)
-        .chain(&frames)
-        .zip(poses.iter().chain(&poses).chain(&poses))
-    {
+    // Warm-up: the walk's region is seen (map tiles, buffers, the
+    // planner's open list), past the start scan.
+    for (f, p) in past_the_start_scan(&frames, &poses) {
         step(&mut nav, f, *p);
     }
     let before = allocations();
@@ -434,13 +442,7 @@ fn the_live_loop_allocates_nothing_per_frame_after_warm_up() {
         assert!(observer.frame(&frame).is_continue());
         out.path_cost_m.is_some() as usize
     };
-    // Warm-up past the 2 s start scan, as above.
-    for (f, p) in frames
-        .iter()
-        .chain(&frames)
-        .chain(&frames)
-        .zip(poses.iter().chain(&poses).chain(&poses))
-    {
+    for (f, p) in past_the_start_scan(&frames, &poses) {
         step(&mut nav, f, *p);
     }
     let before = allocations();

@@ -4,7 +4,8 @@
 //!
 //! Results go to `--out`: `trials.jsonl` (one row per run, appended as runs
 //! finish, so an interrupted batch resumes where it stopped), `summary.md`
-//! and `summary.json`; with `--maps`, a map picture per run; with `--reports`, each run's whole report with its trace.
+//! and `summary.json`; with `--maps`, a map picture per run; with
+//! `--reports`, each run's whole report with its trace.
 
 use std::io::Write;
 use std::path::PathBuf;
