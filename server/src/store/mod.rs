@@ -13,9 +13,11 @@
 //! - [`pois`]: list and search, create, replace, delete.
 //! - [`maps`]: shared traversability maps: fused uploads, tiles, grids.
 //! - [`tokens`]: API tokens and their roles.
+//! - `migrations`: the tables, embedded in the binary.
 
 pub mod buildings;
 pub mod maps;
+mod migrations;
 pub mod pois;
 pub mod tokens;
 
@@ -63,11 +65,6 @@ pub struct Store {
     dialect: Dialect,
 }
 
-/// SQLite migrations, embedded in the binary.
-static SQLITE_MIGRATIONS: sqlx::migrate::Migrator = sqlx::migrate!("../migrations/sqlite");
-/// PostgreSQL migrations, embedded in the binary.
-static POSTGRES_MIGRATIONS: sqlx::migrate::Migrator = sqlx::migrate!("../migrations/postgres");
-
 impl Store {
     /// Opens the database at `url` and applies the migrations.
     /// `sqlite://PATH` creates the file (and its folder) if missing;
@@ -112,11 +109,7 @@ impl Store {
             options
         };
         let pool = options.connect(&url).await?;
-        let migrator = match dialect {
-            Dialect::Sqlite => &SQLITE_MIGRATIONS,
-            Dialect::Postgres => &POSTGRES_MIGRATIONS,
-        };
-        migrator
+        migrations::migrations(dialect)
             .run(&pool)
             .await
             .map_err(|e| StoreError::Database(e.into()))?;
