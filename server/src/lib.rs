@@ -49,12 +49,32 @@ pub async fn run(
         }
         None => None,
     };
+    let pruner = tokio::spawn(prune_uploads(store.clone()));
     let served = serve(listener, state, shutdown).await;
+    pruner.abort();
     if let Some(z) = zenoh {
         z.close().await?;
     }
     store.close().await;
     served
+}
+
+/// How often the server forgets old upload records.
+const PRUNE_EVERY: std::time::Duration = std::time::Duration::from_secs(3600);
+
+/// Every [`PRUNE_EVERY`] (the first at start), forgets the records of
+/// uploads older than [`store::maps::UPLOAD_MEMORY_MS`].
+async fn prune_uploads(store: Store) {
+    let mut every = tokio::time::interval(PRUNE_EVERY);
+    loop {
+        every.tick().await;
+        let before = store::now_ms() - store::maps::UPLOAD_MEMORY_MS;
+        match store.prune_map_uploads(before).await {
+            Ok(0) => {}
+            Ok(n) => tracing::info!(records = n, "forgot old map upload records"),
+            Err(e) => tracing::warn!(error = %e, "could not prune map upload records"),
+        }
+    }
 }
 
 /// Serves [`app`] on `listener` until `shutdown` completes; requests in

@@ -17,6 +17,13 @@ use wayfinder_api::map_tiles::{CELL_M, MapUpdate, TILE_AREA, TILE_CELLS, Tile, T
 use super::buildings::invalid;
 use super::{Store, StoreError, now_ms};
 
+/// How long the server keeps each fused upload's record, ms (7 days): a
+/// repeat of an upload (another server's copy from the Zenoh mesh, or a
+/// wearable's resend after an outage) comes within seconds or hours; after
+/// that the record is pruned, and only the wearable's highest sequence is
+/// kept ([`Store::prune_map_uploads`]).
+pub const UPLOAD_MEMORY_MS: i64 = 7 * 24 * 3_600_000;
+
 /// What an upload did.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Merged {
@@ -69,6 +76,42 @@ fn decode_cells(bytes: &[u8]) -> Result<Vec<i16>, StoreError> {
 }
 
 impl Store {
+    /// Forgets the records of uploads fused before `before_ms` (ms since
+    /// the epoch), so that `map_uploads` does not grow without end: per
+    /// wearable and level, the highest sequence forgotten is kept as a
+    /// horizon, and an upload at or below it is skipped as a duplicate
+    /// (a wearable's sequence numbers only grow). One write transaction;
+    /// the number of records deleted.
+    pub async fn prune_map_uploads(&self, before_ms: i64) -> Result<u64, StoreError> {
+        let mut tx = self.begin_write().await?;
+        sqlx::query(self.sql(
+            "INSERT INTO map_upload_horizons (building_id, level, device_id, sequence) \
+             SELECT building_id, level, device_id, MAX(sequence) FROM map_uploads \
+             WHERE fused_ms < $1 GROUP BY building_id, level, device_id \
+             ON CONFLICT (building_id, level, device_id) DO UPDATE SET sequence = \
+             CASE WHEN excluded.sequence > map_upload_horizons.sequence \
+             THEN excluded.sequence ELSE map_upload_horizons.sequence END",
+        ))
+        .bind(before_ms)
+        .execute(&mut *tx)
+        .await?;
+        let deleted = sqlx::query(self.sql("DELETE FROM map_uploads WHERE fused_ms < $1"))
+            .bind(before_ms)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+        tx.commit().await?;
+        Ok(deleted)
+    }
+
+    /// How many upload records the store holds (`map_uploads`' rows).
+    pub async fn map_upload_records(&self) -> Result<i64, StoreError> {
+        Ok(sqlx::query("SELECT COUNT(*) AS n FROM map_uploads")
+            .fetch_one(&self.pool)
+            .await?
+            .try_get("n")?)
+    }
+
     /// The level's extent in cells, or NotFound.
     async fn level_extent(
         &self,
@@ -123,19 +166,34 @@ impl Store {
         }
         let mut tx = self.begin_write().await?;
         if let Some(device) = device_id.filter(|_| update.sequence > 0) {
-            let first = sqlx::query(self.sql(
-                "INSERT INTO map_uploads (building_id, level, device_id, sequence, fused_ms) \
-                 VALUES ($1, $2, $3, $4, $5) ON CONFLICT DO NOTHING",
+            // At or below the horizon: fused already, its record pruned
+            // (see `prune_map_uploads`).
+            let horizon: Option<i64> = sqlx::query(self.sql(
+                "SELECT sequence FROM map_upload_horizons \
+                 WHERE building_id = $1 AND level = $2 AND device_id = $3",
             ))
             .bind(building_id)
             .bind(level as i64)
             .bind(device.to_string())
-            .bind(update.sequence as i64)
-            .bind(now_ms())
-            .execute(&mut *tx)
+            .fetch_optional(&mut *tx)
             .await?
-            .rows_affected()
-                == 1;
+            .map(|r| r.try_get("sequence"))
+            .transpose()?;
+            let forgotten = horizon.is_some_and(|h| update.sequence as i64 <= h);
+            let first = !forgotten
+                && sqlx::query(self.sql(
+                    "INSERT INTO map_uploads (building_id, level, device_id, sequence, fused_ms) \
+                 VALUES ($1, $2, $3, $4, $5) ON CONFLICT DO NOTHING",
+                ))
+                .bind(building_id)
+                .bind(level as i64)
+                .bind(device.to_string())
+                .bind(update.sequence as i64)
+                .bind(now_ms())
+                .execute(&mut *tx)
+                .await?
+                .rows_affected()
+                    == 1;
             if !first {
                 tx.rollback().await?;
                 return Ok(Merged {
@@ -304,6 +362,77 @@ mod tests {
                 },
                 cells: cells.to_vec(),
             }],
+        }
+    }
+
+    #[tokio::test(flavor = "multi_thread")]
+    async fn pruned_upload_records_still_skip_their_repeats() {
+        for store in test_stores::all("map_prune").await {
+            let who = test_stores::label(&store);
+            let b = wayfinder_api::samples::load("office")
+                .expect("sample")
+                .expect("valid");
+            let id = store.import(&b, &[]).await.expect("import").building.id;
+            let rule = FusionRule::default();
+            let numbered = |sequence: u64| MapUpdate {
+                sequence,
+                ..update((0, 0), &[(0, 10)])
+            };
+            for (device, sequence) in [("a", 5), ("a", 7), ("b", 3)] {
+                let m = store
+                    .merge_map_update(id, 0, Some(device), &numbered(sequence), &rule)
+                    .await
+                    .expect("merge");
+                assert!(!m.duplicate, "{who}");
+            }
+            assert_eq!(store.map_upload_records().await.expect("count"), 3, "{who}");
+            // Nothing is older than an hour ago: nothing pruned.
+            let hour_ago = super::super::now_ms() - 3_600_000;
+            assert_eq!(
+                store.prune_map_uploads(hour_ago).await.expect("prune"),
+                0,
+                "{who}"
+            );
+            assert_eq!(store.map_upload_records().await.expect("count"), 3, "{who}");
+            // All of it is older than a moment from now.
+            let soon = super::super::now_ms() + 1;
+            assert_eq!(
+                store.prune_map_uploads(soon).await.expect("prune"),
+                3,
+                "{who}"
+            );
+            assert_eq!(store.map_upload_records().await.expect("count"), 0, "{who}");
+            let version = store.map_version(id, 0).await.expect("version");
+            // Repeats of forgotten uploads (and anything older) are still
+            // skipped, per wearable; newer ones fuse.
+            for (device, sequence, duplicate) in [
+                ("a", 7, true),
+                ("a", 6, true),
+                ("b", 3, true),
+                ("a", 8, false),
+                ("b", 4, false),
+            ] {
+                let m = store
+                    .merge_map_update(id, 0, Some(device), &numbered(sequence), &rule)
+                    .await
+                    .expect("merge");
+                assert_eq!(m.duplicate, duplicate, "{who}: {device} {sequence}");
+            }
+            assert_eq!(
+                store.map_version(id, 0).await.expect("version"),
+                version + 2,
+                "{who}"
+            );
+            // A second prune keeps the higher horizon.
+            store
+                .prune_map_uploads(super::super::now_ms() + 1)
+                .await
+                .expect("prune");
+            let m = store
+                .merge_map_update(id, 0, Some("a"), &numbered(8), &rule)
+                .await
+                .expect("merge");
+            assert!(m.duplicate, "{who}");
         }
     }
 

@@ -32,6 +32,7 @@ const SQLITE: &[Embedded] = migration_files!("sqlite":
     2 "0002_tokens.sql" "tokens",
     3 "0003_maps.sql" "maps",
     4 "0004_map_uploads.sql" "map uploads",
+    5 "0005_map_upload_horizons.sql" "map upload horizons",
 );
 
 /// `migrations/postgres`, oldest first.
@@ -40,6 +41,7 @@ const POSTGRES: &[Embedded] = migration_files!("postgres":
     2 "0002_tokens.sql" "tokens",
     3 "0003_maps.sql" "maps",
     4 "0004_map_uploads.sql" "map uploads",
+    5 "0005_map_upload_horizons.sql" "map upload horizons",
 );
 
 fn migrator(files: &'static [Embedded]) -> Migrator {

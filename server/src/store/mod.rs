@@ -181,7 +181,7 @@ fn sqlite_url(rest: &str) -> Result<String, StoreError> {
 }
 
 /// Now, unix milliseconds.
-fn now_ms() -> i64 {
+pub(crate) fn now_ms() -> i64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_millis() as i64)
