@@ -404,6 +404,19 @@ impl CueGenerator {
         true
     }
 
+    /// How long after `t_s` the user model stands still if Stop & Scan is
+    /// given at `t_s`, s: at least the reaction time (a cue given just
+    /// before may still start a move), then braking from whatever the cues
+    /// already given have the user doing.
+    pub fn time_to_rest(&self, t_s: f64) -> f64 {
+        let mut steps = 0usize;
+        self.predict_motion(t_s, Cue::StopScan, 0.0, |_, _| {
+            steps += 1;
+            true
+        });
+        steps as f64 * MOTION_STEP_S
+    }
+
     /// Notes a cue given at `t_s` (only changes are kept; a cue given
     /// again at the same instant replaces the one before it, which the
     /// user never felt).
@@ -610,6 +623,20 @@ mod tests {
             p.x < 0.1
         }));
         assert!((10..=12).contains(&steps), "{steps}");
+        // Stopped from walking speed: at rest 0.3 + 0.5 s later.
+        assert!(
+            (g.time_to_rest(2.0) - 0.8).abs() < 0.03,
+            "{}",
+            g.time_to_rest(2.0)
+        );
+        // Already at rest: the reaction time (a cue just given may still
+        // start a move).
+        g.stop(2.0);
+        assert!(
+            (g.time_to_rest(5.0) - 0.3).abs() < 0.02,
+            "{}",
+            g.time_to_rest(5.0)
+        );
     }
 
     #[test]

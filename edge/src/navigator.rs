@@ -97,6 +97,19 @@ pub struct NavigatorConfig {
     /// model (`Navigator::motion_is_clear`); `false` only to measure
     /// without it.
     pub motion_check: bool,
+    /// A cue the motion check refuses holds Stop & Scan until the user
+    /// model stands still ([`CueGenerator::time_to_rest`]), so that the
+    /// next cue starts from rest; `false` (the default): the next frame may
+    /// cue again (the refused cue then alternates with Stop & Scan frame by
+    /// frame, and the user moves in pulses). Off because, measured on the
+    /// course (seed 1), the hold deadlocks where the user stands within
+    /// the body's radius of a wall: Water fountain -> Entrance ran out of
+    /// time at 0.02 m/s, every turn from rest refused on its second frame
+    /// (the arc's first millimetres cross into a cell one chamfer step
+    /// nearer the wall), held, and given again. Letting the check allow
+    /// one cell nearer ended the deadlock (arrived in 37 s) but Door 2 ->
+    /// Door 1 then met 4 collisions (0 with the hold alone).
+    pub hold_refusals: bool,
 }
 
 impl NavigatorConfig {
@@ -128,6 +141,7 @@ impl Default for NavigatorConfig {
             floor_levelling_gain: Some(0.05),
             start_scan_s: 2.0,
             motion_check: true,
+            hold_refusals: false,
         }
     }
 }
@@ -488,12 +502,15 @@ impl Navigator {
         // of Straight; this follows the way the user will move on any
         // cue, turns' arcs included).
         let moving = matches!(out.cue, Cue::Straight | Cue::TurnLeft | Cue::TurnRight);
-        let stop = stop.or_else(|| {
-            (self.config.motion_check
-                && moving
-                && !self.motion_is_clear(frame.t_s, position, heading, out.cue))
-            .then_some(StopReason::ObstacleAhead)
-        });
+        let refused = stop.is_none()
+            && self.config.motion_check
+            && moving
+            && !self.motion_is_clear(frame.t_s, position, heading, out.cue);
+        if refused && self.config.hold_refusals {
+            let rest = frame.t_s + self.cues.time_to_rest(frame.t_s);
+            self.alert_until_s = self.alert_until_s.max(rest);
+        }
+        let stop = stop.or(refused.then_some(StopReason::ObstacleAhead));
         let stop = stop.or_else(|| self.stalled(frame.t_s, position, heading, out.cue));
         if let Some(reason) = stop {
             out.stop = Some(reason);
@@ -1296,64 +1313,136 @@ mod tests {
         assert!(clear_before_wall(5.8, Cue::TurnLeft, Cue::TurnLeft));
     }
 
+    /// A user walking as the user model walks (0.3 s reaction, then 1
+    /// m/s^2 up to 1 m/s) for 2 s on Straight toward the goal, who then
+    /// sees a post mapped 0.78 m ahead (beyond the fixed alert's reach,
+    /// within the 0.55 m the user needs to stop), and walks on as the
+    /// model does (0.3 s more, then braking at 2 m/s^2) for `after_s`:
+    /// the cues from 2 s on, each with its time.
+    fn walking_user_meets_a_post(
+        config: NavigatorConfig,
+        after_s: f64,
+    ) -> Vec<(f64, Cue, Option<StopReason>)> {
+        let config = NavigatorConfig {
+            start_scan_s: 0.0,
+            ..config
+        };
+        let (mut nav, rgb, depth, pose) = on_known_floor_with(navigator_with(config), &[]);
+        nav.set_goal(Vector2::new(15.0, 5.0));
+        let (mut x, mut v, dt) = (5.0, 0.0, 1.0 / 30.0);
+        let walked = |x: f64| {
+            let mut p = pose;
+            p.translation.x = x;
+            p
+        };
+        for f in 0..60 {
+            let t = f as f64 * dt;
+            let out = nav.step(&posed(t, &rgb, &depth, walked(x)));
+            assert_eq!(out.cue, Cue::Straight, "frame {f}");
+            if t >= 0.3 {
+                v = (v + dt).min(1.0);
+            }
+            x += v * dt;
+        }
+        nav.gtm.begin_update();
+        for k in 0..5 {
+            let (i, j) = nav
+                .gtm
+                .cell_of(Vector2::new(x + 0.78, 4.9 + 0.05 * k as f64))
+                .expect("inside");
+            for _ in 0..20 {
+                nav.gtm.observe(i, j, nav.gtm.rule().hit);
+            }
+        }
+        nav.chamfer.update(&nav.gtm);
+        nav.weights.update(&nav.gtm, &nav.chamfer);
+        // As `step` tells the planner of changed cells.
+        for &c in nav.weights.changed() {
+            nav.planner.cell_changed(&nav.weights, c);
+        }
+        let mut cues = Vec::new();
+        for f in 0..=(after_s / dt).round() as usize {
+            let t = 2.0 + f as f64 * dt;
+            let out = nav.step(&posed(t, &rgb, &depth, walked(x)));
+            cues.push((t, out.cue, out.stop));
+            if t >= 2.3 {
+                v = (v - 2.0 * dt).max(0.0);
+            }
+            x += v * dt;
+        }
+        cues
+    }
+
     #[test]
     fn the_navigator_stops_a_walking_user_short_of_a_post_the_alert_misses() {
-        // Walking Straight toward the goal for 2 s (as the user model
-        // walks: 0.3 s reaction, then 1 m/s^2 up to 1 m/s), then a post is
-        // mapped 0.78 m ahead: beyond the fixed alert's reach, within the
-        // 0.55 m the user needs to stop. With the check the next cue is
-        // Stop & Scan; without it, a turn around the post (walked as an arc
-        // after 0.3 s more at 1 m/s).
+        // With the check the cue is Stop & Scan; without it, a turn around
+        // the post (walked as an arc after 0.3 s more at 1 m/s).
         for check in [true, false] {
             let config = NavigatorConfig {
-                start_scan_s: 0.0,
                 motion_check: check,
                 ..NavigatorConfig::default()
             };
-            let (mut nav, rgb, depth, pose) = on_known_floor_with(navigator_with(config), &[]);
-            nav.set_goal(Vector2::new(15.0, 5.0));
-            let (mut x, mut v, dt) = (5.0, 0.0, 1.0 / 30.0);
-            let walked = |x: f64| {
-                let mut p = pose;
-                p.translation.x = x;
-                p
-            };
-            for f in 0..60 {
-                let t = f as f64 * dt;
-                let out = nav.step(&posed(t, &rgb, &depth, walked(x)));
-                assert_eq!(out.cue, Cue::Straight, "frame {f}");
-                if t >= 0.3 {
-                    v = (v + dt).min(1.0);
-                }
-                x += v * dt;
-            }
-            nav.gtm.begin_update();
-            for k in 0..5 {
-                let (i, j) = nav
-                    .gtm
-                    .cell_of(Vector2::new(x + 0.78, 4.9 + 0.05 * k as f64))
-                    .expect("inside");
-                for _ in 0..20 {
-                    nav.gtm.observe(i, j, nav.gtm.rule().hit);
-                }
-            }
-            nav.chamfer.update(&nav.gtm);
-            nav.weights.update(&nav.gtm, &nav.chamfer);
-            // As `step` tells the planner of changed cells.
-            for &c in nav.weights.changed() {
-                nav.planner.cell_changed(&nav.weights, c);
-            }
-            let out = nav.step(&posed(2.0, &rgb, &depth, walked(x)));
+            let (_, cue, stop) = walking_user_meets_a_post(config, 0.0)[0];
             if check {
                 assert_eq!(
-                    (out.cue, out.stop),
+                    (cue, stop),
                     (Cue::StopScan, Some(StopReason::ObstacleAhead))
                 );
             } else {
-                // A turn around the post, walked on at speed.
-                assert_ne!(out.cue, Cue::StopScan, "{:?}", out.stop);
+                assert_ne!(cue, Cue::StopScan, "{stop:?}");
             }
         }
+    }
+
+    #[test]
+    fn a_refused_cue_holds_stop_and_scan_until_the_user_stands_still() {
+        // The user model has turned left for 2 s (at 0.3 m/s, along an
+        // arc) at (5, 5) facing +x, with a wall mapped 0.35 m ahead and the
+        // goal to the left: the turn goes on, but walked on it would reach
+        // the wall, so the check stops it. The model's user stands still
+        // 0.47 s later (0.3 s reaction, then braking); the body stays put
+        // here, as if the user stopped at once.
+        let frames = |hold_refusals: bool| {
+            let config = NavigatorConfig {
+                start_scan_s: 0.0,
+                hold_refusals,
+                ..NavigatorConfig::default()
+            };
+            let (mut nav, rgb, depth, pose) =
+                on_known_floor_with(navigator_with(config), &wall_across(5.35));
+            nav.set_goal(Vector2::new(5.0, 7.5));
+            cued_for_two_seconds(&mut nav, Cue::TurnLeft);
+            let rest = 2.0 + nav.cues.time_to_rest(2.0);
+            let cues: Vec<_> = (0..30)
+                .map(|f| {
+                    let t = 2.0 + f as f64 / 30.0;
+                    let out = nav.step(&posed(t, &rgb, &depth, pose));
+                    (t, out.cue, out.stop)
+                })
+                .collect();
+            (cues, rest)
+        };
+        let moving = |c: &&(f64, Cue, Option<StopReason>)| {
+            matches!(c.1, Cue::Straight | Cue::TurnLeft | Cue::TurnRight)
+        };
+        let (held, rest) = frames(true);
+        assert!((rest - 2.47).abs() < 0.03, "{rest}");
+        assert_eq!(held[0].2, Some(StopReason::ObstacleAhead), "{held:?}");
+        // Stop & Scan until the model stands still; then the turn, from
+        // rest, where it is clear.
+        let first_move = held
+            .iter()
+            .find(moving)
+            .unwrap_or_else(|| panic!("no move after the stop: {held:?}"));
+        assert!(first_move.0 >= rest - 1e-9, "{held:?}");
+        assert_eq!(first_move.1, Cue::TurnLeft, "{held:?}");
+        // Without the hold, the turn is cued again while the user still
+        // slows: the cues pulse.
+        let (unheld, _) = frames(false);
+        assert!(
+            unheld.iter().filter(moving).any(|c| c.0 < rest),
+            "{unheld:?}"
+        );
     }
 
     #[test]
