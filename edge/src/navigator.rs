@@ -1313,83 +1313,62 @@ mod tests {
         assert!(clear_before_wall(5.8, Cue::TurnLeft, Cue::TurnLeft));
     }
 
-    /// A user walking as the user model walks (0.3 s reaction, then 1
-    /// m/s^2 up to 1 m/s) for 2 s on Straight toward the goal, who then
-    /// sees a post mapped 0.78 m ahead (beyond the fixed alert's reach,
-    /// within the 0.55 m the user needs to stop), and walks on as the
-    /// model does (0.3 s more, then braking at 2 m/s^2) for `after_s`:
-    /// the cues from 2 s on, each with its time.
-    fn walking_user_meets_a_post(
-        config: NavigatorConfig,
-        after_s: f64,
-    ) -> Vec<(f64, Cue, Option<StopReason>)> {
-        let config = NavigatorConfig {
-            start_scan_s: 0.0,
-            ..config
-        };
-        let (mut nav, rgb, depth, pose) = on_known_floor_with(navigator_with(config), &[]);
-        nav.set_goal(Vector2::new(15.0, 5.0));
-        let (mut x, mut v, dt) = (5.0, 0.0, 1.0 / 30.0);
-        let walked = |x: f64| {
-            let mut p = pose;
-            p.translation.x = x;
-            p
-        };
-        for f in 0..60 {
-            let t = f as f64 * dt;
-            let out = nav.step(&posed(t, &rgb, &depth, walked(x)));
-            assert_eq!(out.cue, Cue::Straight, "frame {f}");
-            if t >= 0.3 {
-                v = (v + dt).min(1.0);
-            }
-            x += v * dt;
-        }
-        nav.gtm.begin_update();
-        for k in 0..5 {
-            let (i, j) = nav
-                .gtm
-                .cell_of(Vector2::new(x + 0.78, 4.9 + 0.05 * k as f64))
-                .expect("inside");
-            for _ in 0..20 {
-                nav.gtm.observe(i, j, nav.gtm.rule().hit);
-            }
-        }
-        nav.chamfer.update(&nav.gtm);
-        nav.weights.update(&nav.gtm, &nav.chamfer);
-        // As `step` tells the planner of changed cells.
-        for &c in nav.weights.changed() {
-            nav.planner.cell_changed(&nav.weights, c);
-        }
-        let mut cues = Vec::new();
-        for f in 0..=(after_s / dt).round() as usize {
-            let t = 2.0 + f as f64 * dt;
-            let out = nav.step(&posed(t, &rgb, &depth, walked(x)));
-            cues.push((t, out.cue, out.stop));
-            if t >= 2.3 {
-                v = (v - 2.0 * dt).max(0.0);
-            }
-            x += v * dt;
-        }
-        cues
-    }
-
     #[test]
     fn the_navigator_stops_a_walking_user_short_of_a_post_the_alert_misses() {
-        // With the check the cue is Stop & Scan; without it, a turn around
-        // the post (walked as an arc after 0.3 s more at 1 m/s).
+        // Walking Straight toward the goal for 2 s (as the user model
+        // walks: 0.3 s reaction, then 1 m/s^2 up to 1 m/s), then a post is
+        // mapped 0.78 m ahead: beyond the fixed alert's reach, within the
+        // 0.55 m the user needs to stop. With the check the next cue is
+        // Stop & Scan; without it, a turn around the post (walked as an arc
+        // after 0.3 s more at 1 m/s).
         for check in [true, false] {
             let config = NavigatorConfig {
+                start_scan_s: 0.0,
                 motion_check: check,
                 ..NavigatorConfig::default()
             };
-            let (_, cue, stop) = walking_user_meets_a_post(config, 0.0)[0];
+            let (mut nav, rgb, depth, pose) = on_known_floor_with(navigator_with(config), &[]);
+            nav.set_goal(Vector2::new(15.0, 5.0));
+            let (mut x, mut v, dt) = (5.0, 0.0, 1.0 / 30.0);
+            let walked = |x: f64| {
+                let mut p = pose;
+                p.translation.x = x;
+                p
+            };
+            for f in 0..60 {
+                let t = f as f64 * dt;
+                let out = nav.step(&posed(t, &rgb, &depth, walked(x)));
+                assert_eq!(out.cue, Cue::Straight, "frame {f}");
+                if t >= 0.3 {
+                    v = (v + dt).min(1.0);
+                }
+                x += v * dt;
+            }
+            nav.gtm.begin_update();
+            for k in 0..5 {
+                let (i, j) = nav
+                    .gtm
+                    .cell_of(Vector2::new(x + 0.78, 4.9 + 0.05 * k as f64))
+                    .expect("inside");
+                for _ in 0..20 {
+                    nav.gtm.observe(i, j, nav.gtm.rule().hit);
+                }
+            }
+            nav.chamfer.update(&nav.gtm);
+            nav.weights.update(&nav.gtm, &nav.chamfer);
+            // As `step` tells the planner of changed cells.
+            for &c in nav.weights.changed() {
+                nav.planner.cell_changed(&nav.weights, c);
+            }
+            let out = nav.step(&posed(2.0, &rgb, &depth, walked(x)));
             if check {
                 assert_eq!(
-                    (cue, stop),
+                    (out.cue, out.stop),
                     (Cue::StopScan, Some(StopReason::ObstacleAhead))
                 );
             } else {
-                assert_ne!(cue, Cue::StopScan, "{stop:?}");
+                // A turn around the post, walked on at speed.
+                assert_ne!(out.cue, Cue::StopScan, "{:?}", out.stop);
             }
         }
     }

@@ -104,14 +104,6 @@ impl Store {
         Ok(deleted)
     }
 
-    /// How many upload records the store holds (`map_uploads`' rows).
-    pub async fn map_upload_records(&self) -> Result<i64, StoreError> {
-        Ok(sqlx::query("SELECT COUNT(*) AS n FROM map_uploads")
-            .fetch_one(&self.pool)
-            .await?
-            .try_get("n")?)
-    }
-
     /// The level's extent in cells, or NotFound.
     async fn level_extent(
         &self,
@@ -365,6 +357,16 @@ mod tests {
         }
     }
 
+    /// How many upload records the store holds (`map_uploads`' rows).
+    async fn upload_records(store: &Store) -> i64 {
+        sqlx::query("SELECT COUNT(*) AS n FROM map_uploads")
+            .fetch_one(&store.pool)
+            .await
+            .expect("count")
+            .try_get("n")
+            .expect("n")
+    }
+
     #[tokio::test(flavor = "multi_thread")]
     async fn pruned_upload_records_still_skip_their_repeats() {
         for store in test_stores::all("map_prune").await {
@@ -385,7 +387,7 @@ mod tests {
                     .expect("merge");
                 assert!(!m.duplicate, "{who}");
             }
-            assert_eq!(store.map_upload_records().await.expect("count"), 3, "{who}");
+            assert_eq!(upload_records(&store).await, 3, "{who}");
             // Nothing is older than an hour ago: nothing pruned.
             let hour_ago = super::super::now_ms() - 3_600_000;
             assert_eq!(
@@ -393,7 +395,7 @@ mod tests {
                 0,
                 "{who}"
             );
-            assert_eq!(store.map_upload_records().await.expect("count"), 3, "{who}");
+            assert_eq!(upload_records(&store).await, 3, "{who}");
             // All of it is older than a moment from now.
             let soon = super::super::now_ms() + 1;
             assert_eq!(
@@ -401,7 +403,7 @@ mod tests {
                 3,
                 "{who}"
             );
-            assert_eq!(store.map_upload_records().await.expect("count"), 0, "{who}");
+            assert_eq!(upload_records(&store).await, 0, "{who}");
             let version = store.map_version(id, 0).await.expect("version");
             // Repeats of forgotten uploads (and anything older) are still
             // skipped, per wearable; newer ones fuse.

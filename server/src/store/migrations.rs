@@ -16,42 +16,46 @@ use sqlx::migrate::{Migration, MigrationType, Migrator};
 
 use super::Dialect;
 
-/// One migration file: version, description (the file name's words) and
-/// its SQL.
-type Embedded = (i64, &'static str, &'static str);
+/// One migration file: its name (`VERSION_DESCRIPTION.sql`) and its SQL.
+type Embedded = (&'static str, &'static str);
 
 macro_rules! migration_files {
-    ($dir:literal: $($version:literal $file:literal $description:literal,)*) => {
-        &[$(($version, $description, include_str!(concat!("../../../migrations/", $dir, "/", $file))),)*]
+    ($dir:literal: $($file:literal,)*) => {
+        &[$(($file, include_str!(concat!("../../../migrations/", $dir, "/", $file))),)*]
     };
 }
 
 /// `migrations/sqlite`, oldest first.
 const SQLITE: &[Embedded] = migration_files!("sqlite":
-    1 "0001_catalog.sql" "catalog",
-    2 "0002_tokens.sql" "tokens",
-    3 "0003_maps.sql" "maps",
-    4 "0004_map_uploads.sql" "map uploads",
-    5 "0005_map_upload_horizons.sql" "map upload horizons",
+    "0001_catalog.sql",
+    "0002_tokens.sql",
+    "0003_maps.sql",
+    "0004_map_uploads.sql",
+    "0005_map_upload_horizons.sql",
 );
 
 /// `migrations/postgres`, oldest first.
 const POSTGRES: &[Embedded] = migration_files!("postgres":
-    1 "0001_catalog.sql" "catalog",
-    2 "0002_tokens.sql" "tokens",
-    3 "0003_maps.sql" "maps",
-    4 "0004_map_uploads.sql" "map uploads",
-    5 "0005_map_upload_horizons.sql" "map upload horizons",
+    "0001_catalog.sql",
+    "0002_tokens.sql",
+    "0003_maps.sql",
+    "0004_map_uploads.sql",
+    "0005_map_upload_horizons.sql",
 );
 
+/// The migrations, read from the file names as sqlx reads them: the
+/// version before the first `_`, the rest without `.sql`, `_` as spaces.
 fn migrator(files: &'static [Embedded]) -> Migrator {
     Migrator::with_migrations(
         files
             .iter()
-            .map(|&(version, description, sql)| {
+            .map(|&(file, sql)| {
+                let (version, rest) = file
+                    .split_once('_')
+                    .expect("migration files are named VERSION_DESCRIPTION.sql");
                 Migration::new(
-                    version,
-                    description.into(),
+                    version.parse().expect("a migration's version is a number"),
+                    rest.trim_end_matches(".sql").replace('_', " ").into(),
                     MigrationType::Simple,
                     sql.into_sql_str(),
                     sql.starts_with("-- no-transaction"),
