@@ -65,11 +65,28 @@ impl StopReason {
     }
 }
 
-/// A cue not refreshed by a fresh frame for this long is withdrawn (Stop &
-/// Scan), s: frames stopped or came too late. At 1 m/s the user walks 25 cm
-/// blind at most. The simulator's closed loop applies it to every cue; the
-/// vest driver to Straight (the one cue that walks the user on).
-pub const CUE_TIMEOUT_S: f64 = 0.25;
+/// A Straight not refreshed by a fresh frame for this long is withdrawn
+/// (Stop & Scan), s: frames stopped or came too late. At 1 m/s the user
+/// walks 15 cm blind at most. Measured (office, Kitchen -> Restroom, a
+/// third of the frames 400 ms late): at 0.25 s, Straights from frames up
+/// to 0.25 s old walked the user into the proximity distance of a wall on
+/// 11 frames (2 collisions); at 0.15 s, on none. See [`watchdog`].
+pub const CUE_TIMEOUT_S: f64 = 0.15;
+
+/// The cue watchdog: what the user may feel of `cue` when its frame is
+/// `age_s` old (or no fresh frame has refreshed it for that long). A
+/// Straight older than [`CUE_TIMEOUT_S`] is withdrawn for Stop & Scan:
+/// silence upstream is never Straight. Turns and the rest stay (they do not
+/// walk the user on). One rule for every place a cue can go stale: the
+/// vest driver and the simulator's walker.
+#[inline]
+pub fn watchdog(cue: Cue, age_s: f64) -> Cue {
+    if cue == Cue::Straight && age_s > CUE_TIMEOUT_S {
+        Cue::StopScan
+    } else {
+        cue
+    }
+}
 
 /// Hysteresis thresholds.
 #[derive(Debug, Clone, Copy, PartialEq)]

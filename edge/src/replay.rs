@@ -1,11 +1,15 @@
 //! Replays a recorded RGB-D sequence (a TUM folder, real or simulated)
-//! through the odometry: decodes each frame, integrates the gyroscope
-//! between frames when the folder has one, steps the odometry, and collects
-//! poses, health and timings. PNG decoding is I/O and is not timed.
+//! through the odometry ([`odometry`]: poses, health and timings) or the
+//! whole navigator ([`navigate`], as `replay` and the live `tum:` source
+//! do): decodes each frame, integrates the gyroscope between frames when
+//! the folder has one, and steps. PNG decoding is I/O and is not timed.
+
+use std::ops::ControlFlow;
 
 use anyhow::{Context, Result, bail};
 
 use crate::camera::Intrinsics;
+use crate::navigator::{NavFrame, NavOutput, Navigator};
 use crate::odometry::{OdometryOutput, TrackingState, VisualOdometry, integrate_gyro};
 use crate::tum::{FramePair, Sequence, StampedPose};
 
@@ -103,4 +107,48 @@ pub fn odometry(
         each(pair, &out);
     }
     Ok(run)
+}
+
+/// Runs `nav` over the frames of `seq` from `first` (the frame it was
+/// initialised on), as the wearable would live: each frame decoded, the
+/// gyroscope integrated since the frame before, one navigator step. `each`
+/// sees every frame's time (s since frame `first`), its output and the
+/// navigator, and can stop the replay. Returns the frames stepped.
+pub fn navigate(
+    seq: &Sequence,
+    k: &Intrinsics,
+    depth_scale: f64,
+    first: usize,
+    nav: &mut Navigator,
+    each: &mut dyn FnMut(f64, &NavOutput, &mut Navigator) -> ControlFlow<()>,
+) -> Result<usize> {
+    let Some(t0) = seq.frames.get(first).map(|f| f.rgb_t_s) else {
+        bail!(
+            "{}: no frame {first} to start from ({} frames)",
+            seq.dir.display(),
+            seq.frames.len()
+        );
+    };
+    let mut prev_t: Option<f64> = None;
+    let mut stepped = 0;
+    for pair in &seq.frames[first..] {
+        let (rgb, depth) =
+            load_rgbd(seq, pair, k).with_context(|| format!("frame at {:.3} s", pair.rgb_t_s))?;
+        let gyro = prev_t.and_then(|t| integrate_gyro(&seq.gyroscope, t, pair.rgb_t_s));
+        prev_t = Some(pair.rgb_t_s);
+        let t = pair.rgb_t_s - t0;
+        let out = nav.step(&NavFrame {
+            t_s: t,
+            rgb: rgb.as_raw(),
+            depth: &depth,
+            depth_scale,
+            gyro_cur_from_prev: gyro,
+            pose_override: None,
+        });
+        stepped += 1;
+        if each(t, &out, nav).is_break() {
+            break;
+        }
+    }
+    Ok(stepped)
 }

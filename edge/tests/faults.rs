@@ -2,8 +2,8 @@
 //! dropped or late, a burst of blurred frames, the vest unplugged mid-walk
 //! (a real pseudo-terminal). Whatever happens, the walker is never told
 //! Straight while the system is unsure (tracking lost, no fresh cue, vest
-//! down). "Never Straight toward an obstacle" is printed, not asserted: map
-//! and pose errors still produce some (README "Faults"; issue 4).
+//! down), nor Straight toward a real obstacle (ground truth, within the
+//! proximity distance ahead of the body).
 
 use std::ops::ControlFlow;
 use std::sync::Arc;
@@ -62,13 +62,21 @@ fn never_straight_when_lost(sim: &Simulation) {
 }
 
 /// No Straight while the system was unsure (lost tracking, no fresh cue),
-/// and the count of Straight toward a real obstacle printed (it is the
-/// closed loop's map and pose error, present without faults too; see the
-/// README).
+/// and none toward a real obstacle.
 fn sure_or_stopped(sim: &Simulation) {
     never_straight_when_lost(sim);
     let r = &sim.report;
     assert_eq!(r.straight_while_unsure, 0, "Straight while unsure");
+    let toward: Vec<f64> = r
+        .trace
+        .iter()
+        .filter(|f| f.straight_toward_obstacle)
+        .map(|f| f.t_s)
+        .collect();
+    assert_eq!(
+        r.straight_toward_obstacle, 0,
+        "Straight toward an obstacle at {toward:?} s"
+    );
     eprintln!(
         "{} -> {}: {} dropped, {} late, {} blurred; {} watchdog stops; Straight toward an obstacle on {} frames (walking toward one on {}), {} collisions",
         r.from,

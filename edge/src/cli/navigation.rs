@@ -171,8 +171,8 @@ pub struct ReplayArgs {
 
 /// `replay`: the pipeline over a recorded sequence.
 pub fn replay(a: ReplayArgs) -> Result<()> {
-    use crate::navigator::{NavFrame, Navigator, NavigatorConfig};
-    use crate::odometry::{TrackingState, integrate_gyro};
+    use crate::navigator::{Navigator, NavigatorConfig};
+    use crate::odometry::TrackingState;
     use crate::sim::closed_loop::TraceFrame;
     use crate::stats::Quantiles;
     let building = load_building(&a.building)?;
@@ -204,19 +204,7 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
     let mut trace = Vec::with_capacity(seq.frames.len());
     let (mut totals, mut mapping, mut lost) = (Vec::new(), Vec::new(), 0usize);
     let mut stops: Vec<(crate::guidance::StopReason, usize)> = Vec::new();
-    let mut prev_t: Option<f64> = None;
-    for pair in &seq.frames[first..] {
-        let (rgb, depth) = crate::replay::load_rgbd(&seq, pair, &k)?;
-        let gyro = prev_t.and_then(|t0| integrate_gyro(&seq.gyroscope, t0, pair.rgb_t_s));
-        prev_t = Some(pair.rgb_t_s);
-        let out = nav.step(&NavFrame {
-            t_s: pair.rgb_t_s,
-            rgb: rgb.as_raw(),
-            depth: &depth,
-            depth_scale,
-            gyro_cur_from_prev: gyro,
-            pose_override: None,
-        });
+    crate::replay::navigate(&seq, &k, depth_scale, first, &mut nav, &mut |t, out, _| {
         lost += (out.tracking == TrackingState::Lost) as usize;
         totals.push(out.times.total_ms);
         mapping.push(out.times.mapping_planning_cue_ms);
@@ -226,20 +214,9 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
                 None => stops.push((r, 1)),
             }
         }
-        let p = out.pose.translation.vector;
-        trace.push(TraceFrame {
-            t_s: pair.rgb_t_s,
-            truth: [p.x, p.y],
-            estimate: [p.x, p.y],
-            cue: out.cue,
-            stop: out.stop,
-            waypoint: out.waypoint.map(|w| [w.at.x, w.at.y]),
-            heading_error_deg: None,
-            body_heading_error_deg: None,
-            tracking: out.tracking,
-            collisions: None,
-        });
-    }
+        trace.push(TraceFrame::unwalked(t, out));
+        std::ops::ControlFlow::Continue(())
+    })?;
     let frame_ms = Quantiles::of(&totals);
     let mapping_ms = Quantiles::of(&mapping);
     let known = (0..nav.global_map().height())

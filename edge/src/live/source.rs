@@ -17,13 +17,12 @@
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use nalgebra::Vector2;
 use wayfinder_api::building::Building;
 use wayfinder_api::catalog::{BuildingRecord, PoiRecord};
 
-use crate::navigator::{NavFrame, Navigator, NavigatorConfig};
-use crate::odometry::integrate_gyro;
+use crate::navigator::{Navigator, NavigatorConfig};
 use crate::sim::closed_loop::{self, Companions, Faults, SimulateOptions, TraceFrame, WalkFrame};
 
 /// One navigation: a building, where the user is, where they go.
@@ -214,65 +213,42 @@ impl Source for TumSource {
         }
         let mut vest = vest;
         let mut trace = Vec::with_capacity(self.seq.frames.len());
-        let mut prev_t: Option<f64> = None;
         let mut ended = String::from("end of the recording");
         let mut arrived = false;
         let mut walked = 0.0;
         let mut last_xy: Option<Vector2<f64>> = None;
-        let t0 = self.seq.frames[first].rgb_t_s;
-        for pair in &self.seq.frames[first..] {
-            let (rgb, depth) = crate::replay::load_rgbd(&self.seq, pair, &self.k)
-                .with_context(|| format!("frame at {:.3} s", pair.rgb_t_s))?;
-            let gyro = prev_t.and_then(|t| integrate_gyro(&self.seq.gyroscope, t, pair.rgb_t_s));
-            prev_t = Some(pair.rgb_t_s);
-            let t = pair.rgb_t_s - t0;
-            let out = nav.step(&NavFrame {
-                t_s: t,
-                rgb: rgb.as_raw(),
-                depth: &depth,
-                depth_scale: self.depth_scale,
-                gyro_cur_from_prev: gyro,
-                pose_override: None,
-            });
-            let felt = match vest.as_deref_mut() {
-                Some(v) => v.deliver(t, out.cue),
-                None => out.cue,
-            };
-            let xy = out.pose.translation.vector.xy();
-            walked += last_xy.map_or(0.0, |l| (xy - l).norm());
-            last_xy = Some(xy);
-            trace.push(TraceFrame {
-                t_s: t,
-                truth: [xy.x, xy.y],
-                estimate: [xy.x, xy.y],
-                cue: out.cue,
-                stop: out.stop,
-                waypoint: out.waypoint.map(|w| [w.at.x, w.at.y]),
-                heading_error_deg: None,
-                body_heading_error_deg: None,
-                tracking: out.tracking,
-                collisions: None,
-            });
-            if let Some(o) = observer.as_deref_mut() {
-                let wf = WalkFrame {
-                    t_s: t,
-                    out: &out,
-                    felt,
+        crate::replay::navigate(
+            &self.seq,
+            &self.k,
+            self.depth_scale,
+            first,
+            &mut nav,
+            &mut |t, out, nav| {
+                let felt = match vest.as_deref_mut() {
+                    Some(v) => v.deliver(t, out.cue),
+                    None => out.cue,
                 };
-                if o.frame(&wf) == ControlFlow::Break(()) {
+                let xy = out.pose.translation.vector.xy();
+                walked += last_xy.map_or(0.0, |l| (xy - l).norm());
+                last_xy = Some(xy);
+                trace.push(TraceFrame::unwalked(t, out));
+                if let Some(o) = observer.as_deref_mut()
+                    && o.frame(&WalkFrame { t_s: t, out, felt }).is_break()
+                {
                     ended = "stopped".into();
-                    break;
+                    return ControlFlow::Break(());
                 }
-            }
-            if let Some(s) = share.as_deref_mut() {
-                s.exchange(t, &mut nav);
-            }
-            if out.cue == wayfinder_api::Cue::Arrived {
-                arrived = true;
-                ended = "arrived".into();
-                break;
-            }
-        }
+                if let Some(s) = share.as_deref_mut() {
+                    s.exchange(t, nav);
+                }
+                if out.cue == wayfinder_api::Cue::Arrived {
+                    arrived = true;
+                    ended = "arrived".into();
+                    return ControlFlow::Break(());
+                }
+                ControlFlow::Continue(())
+            },
+        )?;
         let map = closed_loop::map_picture(
             &nav,
             &trace,

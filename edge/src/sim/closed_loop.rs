@@ -27,7 +27,7 @@ use super::scene::LevelScene;
 use super::walker::{Walker, WalkerParams};
 use crate::angle::wrap_angle;
 use crate::camera::Intrinsics;
-use crate::guidance::{CUE_TIMEOUT_S, StopReason};
+use crate::guidance::{CUE_TIMEOUT_S, StopReason, watchdog};
 use crate::initialisation::{InitConfig, InitInput, initialise, mean};
 use crate::navigator::{NavFrame, NavOutput, NavTimes, Navigator, NavigatorConfig, camera_heading};
 use crate::odometry::{TrackingState, integrate_gyro};
@@ -200,6 +200,31 @@ pub struct TraceFrame {
     /// The walker's collisions so far (None without a walker).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub collisions: Option<u32>,
+    /// Whether the walker was given Straight toward a real obstacle on this
+    /// frame ([`SimulationReport::straight_toward_obstacle`]).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub straight_toward_obstacle: bool,
+}
+
+impl TraceFrame {
+    /// A frame of a run without a walker or ground truth (a recorded
+    /// sequence): the estimate stands for the truth.
+    pub fn unwalked(t_s: f64, out: &NavOutput) -> TraceFrame {
+        let p = out.pose.translation.vector;
+        TraceFrame {
+            t_s,
+            truth: [p.x, p.y],
+            estimate: [p.x, p.y],
+            cue: out.cue,
+            stop: out.stop,
+            waypoint: out.waypoint.map(|w| [w.at.x, w.at.y]),
+            heading_error_deg: None,
+            body_heading_error_deg: None,
+            tracking: out.tracking,
+            collisions: None,
+            straight_toward_obstacle: false,
+        }
+    }
 }
 
 /// What a run did (the report of `wayfinder-edge simulate`).
@@ -250,8 +275,11 @@ pub struct SimulationReport {
     pub blurred_frames: usize,
     /// Frames on which the cue given to the walker was Straight while a
     /// real obstacle (ground truth, floor to 1.8 m) stood within the
-    /// proximity distance ahead of the body: the one thing guidance must
-    /// never do.
+    /// proximity distance ahead of the body: in the proximity alert's
+    /// rectangle ([`crate::planning::proximity`]: from the body's centre to
+    /// `proximity_m` beyond its front, [`ALERT_HALF_WIDTH`] of the body
+    /// radius to each side), placed by the true pose. The one thing
+    /// guidance must never do.
     pub straight_toward_obstacle: usize,
     /// Frames on which the walker was still walking straight toward such
     /// an obstacle (including their 0.3 s reaction to a Stop or a turn).
@@ -260,8 +288,8 @@ pub struct SimulationReport {
     /// was unsure (the cue's frame lost tracking, or no fresh cue for
     /// [`CUE_TIMEOUT_S`]): must be 0 whatever the faults.
     pub straight_while_unsure: usize,
-    /// Times the watchdog gave Stop & Scan because no fresh cue came for
-    /// [`CUE_TIMEOUT_S`].
+    /// Times the [`watchdog`] withdrew a Straight for Stop & Scan (its
+    /// frame came late, or no fresh cue came, for [`CUE_TIMEOUT_S`]).
     pub watchdog_stops: usize,
     /// Faults injected.
     pub faults: Faults,
@@ -659,6 +687,7 @@ pub fn simulate(
                             ),
                             tracking: out.tracking,
                             collisions: Some(walker.collisions),
+                            straight_toward_obstacle: false,
                         });
                     }
                     if out.cue == Cue::Arrived {
@@ -682,22 +711,22 @@ pub fn simulate(
                 break;
             }
             in_flight.pop_front();
-            // A cue older than the watchdog's patience is stale: dropped.
-            if due - frame_t <= CUE_TIMEOUT_S {
-                walker.give_cue(cue);
-                given = cue;
-                delivered_lost = lost_frame;
-            }
+            // A cue whose frame is older than the watchdog's patience when
+            // it arrives is withdrawn as the vest would.
+            let felt = watchdog(cue, due - frame_t);
+            watchdog_stops += usize::from(felt != cue);
+            walker.give_cue(felt);
+            given = felt;
+            delivered_lost = lost_frame;
         }
-        // The watchdog: no fresh frame for a while means no guidance.
-        if nav.is_some()
-            && tick >= stand_ticks
-            && t - last_cue_t > CUE_TIMEOUT_S
-            && given != Cue::StopScan
-        {
-            walker.give_cue(Cue::StopScan);
-            given = Cue::StopScan;
-            watchdog_stops += 1;
+        // The watchdog: no fresh cue for a while.
+        if nav.is_some() && tick >= stand_ticks {
+            let held = watchdog(given, t - last_cue_t);
+            if held != given {
+                walker.give_cue(held);
+                given = held;
+                watchdog_stops += 1;
+            }
         }
         // Unsure: the cue's frame lost tracking, or no fresh cue came; the
         // cue given must then not be Straight (the walker's reaction delay
@@ -712,12 +741,16 @@ pub fn simulate(
         if tick >= stand_ticks && tick % frame_every == 0 {
             let f = Vector2::new(walker.heading_rad.cos(), walker.heading_rad.sin());
             let p = walker.position;
-            let blocked = || {
-                !level.segment_is_clear(p, p + f * reach_m, ALERT_HALF_WIDTH * body_r, BODY_BAND_M)
-            };
+            let blocked =
+                || !level.rectangle_is_clear(p, f, reach_m, ALERT_HALF_WIDTH * body_r, BODY_BAND_M);
             let walking = walker.acting_on() == Some(Cue::Straight);
             if (given == Cue::Straight || walking) && blocked() {
                 straight_toward += usize::from(given == Cue::Straight);
+                if given == Cue::Straight
+                    && let Some(row) = trace.last_mut().filter(|row| row.t_s == t)
+                {
+                    row.straight_toward_obstacle = true;
+                }
                 walking_toward += usize::from(walking);
             }
         }
@@ -1095,6 +1128,31 @@ pub fn map_picture(
 mod tests {
     use super::*;
 
+    /// Walks one of the built-in samples from one POI to another.
+    fn walk_sample(
+        building: &str,
+        (from, to): (&str, &str),
+        opts: &SimulateOptions,
+        companions: Companions<'_>,
+    ) -> Result<Simulation> {
+        let building = crate::cli::load_building(building)?;
+        let level = crate::cli::level_scene(&building, Some(0))?;
+        let (a, b) = (
+            building.find_poi(from).expect("from"),
+            building.find_poi(to).expect("to"),
+        );
+        simulate(
+            &building.name,
+            building.north_deg,
+            &level,
+            (&a.name, Vector2::from(a.at)),
+            (&b.name, Vector2::from(b.at)),
+            opts,
+            companions,
+            &mut |_, _| {},
+        )
+    }
+
     /// Counts the failed initialisations and stops the walk at its first
     /// pipeline frame.
     #[derive(Default)]
@@ -1114,6 +1172,73 @@ mod tests {
         }
     }
 
+    /// A broken guide: Straight whatever the pipeline says.
+    struct AlwaysStraight;
+
+    impl CueOutput for AlwaysStraight {
+        fn deliver(&mut self, _t_s: f64, _cue: Cue) -> Cue {
+            Cue::Straight
+        }
+    }
+
+    /// Stops the walk at walk time `0`, s.
+    struct Until(f64);
+
+    impl WalkObserver for Until {
+        fn frame(&mut self, f: &WalkFrame<'_>) -> ControlFlow<()> {
+            if f.t_s >= self.0 {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        }
+    }
+
+    /// The measure the fault tests hold at 0 does see a Straight toward a
+    /// wall: a walker always told Straight, from the office's kitchen, is
+    /// counted on the frames before it meets one (in its first 12 s), and
+    /// they are marked in the trace.
+    #[test]
+    fn a_straight_into_a_wall_is_counted() {
+        let sim = walk_sample(
+            "office",
+            ("Kitchen", "Restroom"),
+            &SimulateOptions::default(),
+            Companions {
+                vest: Some(&mut AlwaysStraight),
+                observer: Some(&mut Until(12.0)),
+                ..Companions::default()
+            },
+        )
+        .expect("walks");
+        let r = &sim.report;
+        assert!(r.collisions > 0, "{}: never met a wall", r.ended);
+        assert!(
+            r.straight_toward_obstacle > 0,
+            "no Straight toward a wall seen"
+        );
+        let marked = r
+            .trace
+            .iter()
+            .filter(|f| f.straight_toward_obstacle)
+            .count();
+        assert_eq!(
+            marked, r.straight_toward_obstacle,
+            "every such frame is marked"
+        );
+        // Counted ahead of the contact, not only at it.
+        let first = r
+            .trace
+            .iter()
+            .position(|f| f.straight_toward_obstacle)
+            .expect("marked");
+        assert_eq!(
+            r.trace[first].collisions,
+            Some(0),
+            "counted only once touching"
+        );
+    }
+
     /// At the course's water fountain with seed 3 the first frames see no
     /// floor; the user scans, and the retries compare each frame with
     /// gravity at that frame's instant, not at the stand's (with which all
@@ -1121,19 +1246,10 @@ mod tests {
     /// failed).
     #[test]
     fn retries_after_a_failed_initialisation_use_gravity_at_the_frame() {
-        let building = crate::cli::load_building("mobility-course").expect("sample");
-        let level = crate::cli::level_scene(&building, Some(0)).expect("level 0");
-        let (a, b) = (
-            building.find_poi("Water fountain").expect("from"),
-            building.find_poi("Entrance").expect("to"),
-        );
         let mut watch = FirstFrame::default();
-        simulate(
-            &building.name,
-            building.north_deg,
-            &level,
-            (&a.name, Vector2::from(a.at)),
-            (&b.name, Vector2::from(b.at)),
+        walk_sample(
+            "mobility-course",
+            ("Water fountain", "Entrance"),
             &SimulateOptions {
                 seed: 3,
                 ..SimulateOptions::default()
@@ -1142,7 +1258,6 @@ mod tests {
                 observer: Some(&mut watch),
                 ..Companions::default()
             },
-            &mut |_, _| {},
         )
         .expect("initialises");
         assert!(watch.initialised);

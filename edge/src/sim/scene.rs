@@ -324,6 +324,44 @@ impl LevelScene {
         hit
     }
 
+    /// Whether the rectangle from `from` along the unit direction
+    /// `forward`, `length_m` long and `half_width_m` to each side of that
+    /// line, meets no solid in `band_m` (exactly: separating axes against
+    /// each footprint; touching counts as clear). Leaving the level does
+    /// not count: the level's edge is a wall only where the file puts one.
+    pub fn rectangle_is_clear(
+        &self,
+        from: Vector2<f64>,
+        forward: Vector2<f64>,
+        length_m: f64,
+        half_width_m: f64,
+        band_m: (f64, f64),
+    ) -> bool {
+        let left = Vector2::new(-forward.y, forward.x) * half_width_m;
+        let ahead = forward * length_m;
+        let rect = [
+            from - left,
+            from + ahead - left,
+            from + ahead + left,
+            from + left,
+        ];
+        let (lo, hi) = rect
+            .iter()
+            .fold((rect[0], rect[0]), |(lo, hi), c| (lo.inf(c), hi.sup(c)));
+        let (c0, r0, c1, r1) = self.index_range(lo, hi, 0.0);
+        for r in r0..=r1 {
+            for c in c0..=c1 {
+                for &id in &self.index[r * self.index_cols + c] {
+                    let s = &self.solids[id as usize];
+                    if s.meets_band(band_m) && convex_quads_overlap(&rect, &s.footprint) {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
+    }
+
     /// Whether a disc of `radius_m` can slide along the segment `a`-`b`
     /// without meeting a solid in `band_m` or leaving the level.
     pub fn segment_is_clear(
@@ -447,6 +485,27 @@ impl Scene {
     }
 }
 
+/// Whether two convex quadrilaterals (corners in order, either winding)
+/// overlap with positive area: no edge normal of either separates them.
+fn convex_quads_overlap(a: &[Vector2<f64>; 4], b: &[Vector2<f64>; 4]) -> bool {
+    let separated_by_edges_of = |p: &[Vector2<f64>; 4]| {
+        (0..4).any(|i| {
+            let e = p[(i + 1) % 4] - p[i];
+            let n = Vector2::new(-e.y, e.x);
+            let span = |q: &[Vector2<f64>; 4]| {
+                q.iter()
+                    .map(|c| n.dot(c))
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                        (lo.min(v), hi.max(v))
+                    })
+            };
+            let ((a0, a1), (b0, b1)) = (span(a), span(b));
+            a1 <= b0 || b1 <= a0
+        })
+    };
+    !separated_by_edges_of(a) && !separated_by_edges_of(b)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -485,6 +544,33 @@ mod tests {
         // On the diagonal wall's centre line, and just off its face.
         assert!(s.is_occupied(&Vector3::new(6.5, 2.5, 0.5)));
         assert!(!s.is_occupied(&Vector3::new(6.5 - 0.12, 2.5 + 0.12, 0.5)));
+    }
+
+    #[test]
+    fn a_rectangle_ahead_meets_what_it_overlaps_and_nothing_else() {
+        let s = room();
+        let band = (0.0, 1.8);
+        // Toward the west wall's face at x = 0.075.
+        let west = Vector2::new(-1.0, 0.0);
+        assert!(s.rectangle_is_clear(Vector2::new(1.0, 3.0), west, 0.9, 0.2, band));
+        assert!(!s.rectangle_is_clear(Vector2::new(1.0, 3.0), west, 0.93, 0.2, band));
+        // Toward the shelf (y from 5.6, 1.3 m to 1.7 m up): its height band.
+        let north = Vector2::new(0.0, 1.0);
+        assert!(s.rectangle_is_clear(Vector2::new(2.5, 5.0), north, 0.55, 0.2, band));
+        assert!(!s.rectangle_is_clear(Vector2::new(2.5, 5.0), north, 0.65, 0.2, band));
+        assert!(s.rectangle_is_clear(Vector2::new(2.5, 5.0), north, 0.65, 0.2, (0.0, 1.2)));
+        // Beside the shelf: its edge at y = 5.6 is met by the width only.
+        let east = Vector2::new(1.0, 0.0);
+        assert!(s.rectangle_is_clear(Vector2::new(1.5, 5.3), east, 2.0, 0.25, band));
+        assert!(!s.rectangle_is_clear(Vector2::new(1.5, 5.3), east, 2.0, 0.35, band));
+        // Behind the start is not ahead.
+        assert!(s.rectangle_is_clear(Vector2::new(3.3, 5.75), east, 1.0, 0.1, band));
+        // Square on to the diagonal wall (centre line (5, 1)-(8, 4), faces
+        // 0.1 m from it), from 0.5 m off its centre.
+        let normal = Vector2::new(-1.0, 1.0) / 2f64.sqrt();
+        let from = Vector2::new(6.5, 2.5) + normal * 0.5;
+        assert!(s.rectangle_is_clear(from, -normal, 0.39, 0.2, band));
+        assert!(!s.rectangle_is_clear(from, -normal, 0.41, 0.2, band));
     }
 
     #[test]

@@ -11,9 +11,9 @@
 //! dropped) reports the vest gone and reopens the path every
 //! [`REOPEN_EVERY`] until it returns, then sends the current cue again.
 //!
-//! A Straight the pipeline has not refreshed for 250 ms (its frames
-//! stopped) is played as Stop & Scan: silence upstream is never Straight
-//! either.
+//! A Straight the pipeline has not refreshed for 150 ms (its frames
+//! stopped) is played as Stop & Scan ([`crate::guidance::watchdog`]):
+//! silence upstream is never Straight either.
 //!
 //! Nothing here allocates per frame: frames are encoded into a fixed
 //! buffer and decoded by [`Decoder`].
@@ -42,10 +42,6 @@ pub const MAX_RESENDS: u32 = 5;
 pub const REOPEN_EVERY: Duration = Duration::from_millis(250);
 /// Longest wait for bytes in one turn of the driver's loop.
 const READ_TIMEOUT: Duration = Duration::from_millis(5);
-
-/// A Straight older than this is played as Stop & Scan.
-const STALE_STRAIGHT: Duration =
-    Duration::from_millis((crate::guidance::CUE_TIMEOUT_S * 1000.0) as u64);
 
 /// What the wearable knows of its vest.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -299,11 +295,7 @@ impl Driver {
         }
         let now = Instant::now();
         let (wanted, set_at) = *self.shared.wanted.lock().expect("cue lock");
-        let wanted = if wanted == Cue::Straight && now - set_at > STALE_STRAIGHT {
-            Cue::StopScan
-        } else {
-            wanted
-        };
+        let wanted = crate::guidance::watchdog(wanted, (now - set_at).as_secs_f64());
         if self.sent != Some(wanted) {
             let seq = self.take_seq();
             let frame = Message::cue(wanted).frame(seq);
