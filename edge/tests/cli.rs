@@ -113,6 +113,42 @@ fn read_depth_png(path: &Path) -> image::ImageBuffer<image::Luma<u16>, Vec<u16>>
 }
 
 #[test]
+fn a_folder_named_like_a_sample_does_not_hide_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::create_dir(dir.path().join("office")).expect("a folder named office");
+    let render = |building: &str| {
+        edge()
+            .current_dir(dir.path())
+            .args([
+                "render",
+                "--building",
+                building,
+                "--at",
+                "2,2,0",
+                "--out",
+                "view",
+            ])
+            .output()
+            .expect("binary runs")
+    };
+    let out = render("office");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // A folder that is no sample's name is named as a folder.
+    std::fs::create_dir(dir.path().join("plans")).expect("another folder");
+    let out = render("plans");
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("plans is a folder, not a building file"),
+        "{stderr}"
+    );
+}
+
+#[test]
 fn render_writes_tum_depth_rgb_and_pose() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("view");

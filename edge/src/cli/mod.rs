@@ -301,7 +301,9 @@ pub fn run(cli: Cli) -> Result<()> {
 /// Loads a building file, or a built-in sample by name.
 pub fn load_building(arg: &str) -> Result<Building> {
     let path = Path::new(arg);
-    if path.exists() {
+    // A file by that name, else a sample (a folder named like a sample,
+    // say the `--out` of an earlier batch, does not hide it).
+    if path.is_file() {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read building file {}", path.display()))?;
         return Building::from_json(&text)
@@ -309,6 +311,7 @@ pub fn load_building(arg: &str) -> Result<Building> {
     }
     match samples::load(arg) {
         Some(b) => b.with_context(|| format!("built-in sample {arg} is invalid")),
+        None if path.exists() => bail!("{arg} is a folder, not a building file"),
         None => {
             let names: Vec<&str> = samples::ALL.iter().map(|(n, _)| *n).collect();
             bail!(
