@@ -224,6 +224,61 @@ mod tests {
         }
     }
 
+    /// The simulated walker, standing, told Turn left and Stop & Scan on
+    /// alternate frames (the pulse a refused turn makes): its body barely
+    /// turns, while its head starts a scan on every Stop & Scan frame. Fed
+    /// the walker's true camera heading and, for each frame, the cue the
+    /// user model acted on since the frame before (the head's motion seen
+    /// in a frame was made then), the estimate stays with the body.
+    #[test]
+    fn a_turn_stop_pulse_does_not_turn_the_estimate_away_from_the_body() {
+        use crate::sim::walker::{Walker, WalkerParams};
+        let building = crate::cli::load_building("office").expect("sample");
+        let level = crate::cli::level_scene(&building, Some(0)).expect("level 0");
+        let params = WalkerParams::default();
+        let reaction = params.reaction_delay_s;
+        let start = Vector2::from(building.find_poi("Kitchen").expect("poi").at);
+        let mut w = Walker::new(params, start, 0.5, 0.0);
+        let mut b = BodyHeading::new();
+        let mut given: Vec<(f64, Cue)> = Vec::new();
+        let steps_per_frame = 10;
+        let dt = DT / steps_per_frame as f64;
+        let acted_on = |given: &[(f64, Cue)], t: f64| {
+            given
+                .iter()
+                .rev()
+                .find(|g| g.0 + reaction <= t + 1e-9)
+                .map(|g| (g.1, g.0 + reaction))
+        };
+        let mut worst = 0.0f64;
+        for frame in 0..180 {
+            let t = frame as f64 * DT;
+            let head = crate::navigator::camera_heading(&w.camera_pose());
+            let est = b.update(t, w.position, head, acted_on(&given, t - DT));
+            if t >= 2.0 {
+                worst = worst.max(wrap_angle(est - w.heading_rad).abs());
+            }
+            // 2 s of Stop & Scan, then the pulse.
+            let cue = if t < 2.0 || frame % 2 == 0 {
+                Cue::StopScan
+            } else {
+                Cue::TurnLeft
+            };
+            if given.last().map(|g| g.1) != Some(cue) {
+                given.push((t, cue));
+            }
+            w.give_cue(cue);
+            for _ in 0..steps_per_frame {
+                w.step_cued(&level, dt);
+            }
+        }
+        assert!(
+            worst < 2f64.to_radians(),
+            "the estimate strayed {:.1} degrees from the body",
+            worst.to_degrees()
+        );
+    }
+
     #[test]
     fn standing_still_on_straight_follows_the_head() {
         // Blocked on Straight: no travel, so the head's turns are the body's.
