@@ -93,14 +93,22 @@ impl BodyHeading {
     }
 
     /// Updates with the frame at `t_s`: the camera's floor position and
-    /// heading, and the cue the user is acting on (`None`: none yet) with
-    /// the time they started acting on it. Returns the body heading.
+    /// heading, and `acting_on`, the user model's cue acted on at a time
+    /// (`None`: none yet) with the time they started acting on it. Returns
+    /// the body heading.
+    ///
+    /// The head's motion this frame shows was made since the frame before,
+    /// so it is read under the cue acted on then, not from now on: read
+    /// under the cue of this instant, a turn that flips with Stop & Scan
+    /// frame by frame credited the body with each scan's first head motion
+    /// (measured on the course: 15 degrees off, and Straight given toward
+    /// a wall the body faced).
     pub fn update(
         &mut self,
         t_s: f64,
         position: Vector2<f64>,
         head_rad: f64,
-        acting: Option<(Cue, f64)>,
+        acting_on: impl Fn(f64) -> Option<(Cue, f64)>,
     ) -> f64 {
         self.push(t_s, position);
         if !self.started {
@@ -110,6 +118,7 @@ impl BodyHeading {
             self.last_t = t_s;
             return self.body;
         }
+        let acting = acting_on(self.last_t);
         let dt = (t_s - self.last_t).max(0.0);
         self.last_t = t_s;
         match acting {
@@ -175,7 +184,7 @@ mod tests {
         for k in 0..120 {
             let t = k as f64 * DT;
             let sway = 5f64.to_radians() * (std::f64::consts::PI * t).sin();
-            let est = b.update(t, dir * t, body + sway, Some((Cue::Straight, -1.0)));
+            let est = b.update(t, dir * t, body + sway, |_| Some((Cue::Straight, -1.0)));
             if t > 0.6 {
                 assert!((est - body).abs() < 1e-9, "t {t}: {est}");
                 assert!((b.head_offset() - sway).abs() < 1e-9);
@@ -187,11 +196,13 @@ mod tests {
     fn a_scanning_head_does_not_turn_the_body() {
         let mut b = BodyHeading::new();
         let body = -1.0f64;
-        b.update(0.0, Vector2::zeros(), body, None);
+        b.update(0.0, Vector2::zeros(), body, |_| None);
         for k in 1..90 {
             let t = k as f64 * DT;
             let scan = 45f64.to_radians() * (std::f64::consts::PI * t).sin();
-            let est = b.update(t, Vector2::zeros(), body + scan, Some((Cue::StopScan, 0.0)));
+            let est = b.update(t, Vector2::zeros(), body + scan, |_| {
+                Some((Cue::StopScan, 0.0))
+            });
             assert!((est - body).abs() < 1e-12, "{est}");
         }
     }
@@ -199,10 +210,10 @@ mod tests {
     #[test]
     fn after_a_scan_the_head_recentres_and_the_body_turns_with_it() {
         let mut b = BodyHeading::new();
-        b.update(0.0, Vector2::zeros(), 0.0, None);
+        b.update(0.0, Vector2::zeros(), 0.0, |_| None);
         // The scan ends 30 degrees to the left.
         let left = 30f64.to_radians();
-        b.update(DT, Vector2::zeros(), left, Some((Cue::StopScan, 0.0)));
+        b.update(DT, Vector2::zeros(), left, |_| Some((Cue::StopScan, 0.0)));
         assert!((b.heading()).abs() < 1e-12);
         // Now a Turn right: the head comes back to the body in 1/6 s while
         // the body turns right at 60 deg/s.
@@ -214,12 +225,9 @@ mod tests {
             t += DT;
             body += rate * DT;
             head_offset = (head_offset - HEAD_RECENTRE_RPS * DT).max(0.0);
-            let est = b.update(
-                t,
-                Vector2::zeros(),
-                body + head_offset,
-                Some((Cue::TurnRight, DT)),
-            );
+            let est = b.update(t, Vector2::zeros(), body + head_offset, |_| {
+                Some((Cue::TurnRight, DT))
+            });
             assert!((est - body).abs() < 1e-9, "{} vs {}", est, body);
         }
     }
@@ -227,9 +235,9 @@ mod tests {
     /// The simulated walker, standing, told Turn left and Stop & Scan on
     /// alternate frames (the pulse a refused turn makes): its body barely
     /// turns, while its head starts a scan on every Stop & Scan frame. Fed
-    /// the walker's true camera heading and, for each frame, the cue the
-    /// user model acted on since the frame before (the head's motion seen
-    /// in a frame was made then), the estimate stays with the body.
+    /// the walker's true camera heading and the user model's cues (reaction
+    /// time as the walker's), the estimate stays with the body (4.7 degrees
+    /// off with the cue acted on from each frame on).
     #[test]
     fn a_turn_stop_pulse_does_not_turn_the_estimate_away_from_the_body() {
         use crate::sim::walker::{Walker, WalkerParams};
@@ -254,7 +262,7 @@ mod tests {
         for frame in 0..180 {
             let t = frame as f64 * DT;
             let head = crate::navigator::camera_heading(&w.camera_pose());
-            let est = b.update(t, w.position, head, acted_on(&given, t - DT));
+            let est = b.update(t, w.position, head, |at| acted_on(&given, at));
             if t >= 2.0 {
                 worst = worst.max(wrap_angle(est - w.heading_rad).abs());
             }
@@ -283,15 +291,12 @@ mod tests {
     fn standing_still_on_straight_follows_the_head() {
         // Blocked on Straight: no travel, so the head's turns are the body's.
         let mut b = BodyHeading::new();
-        b.update(0.0, Vector2::zeros(), 0.0, None);
+        b.update(0.0, Vector2::zeros(), 0.0, |_| None);
         for k in 1..40 {
             let t = k as f64 * DT;
-            b.update(
-                t,
-                Vector2::zeros(),
-                0.01 * k as f64,
-                Some((Cue::Straight, -5.0)),
-            );
+            b.update(t, Vector2::zeros(), 0.01 * k as f64, |_| {
+                Some((Cue::Straight, -5.0))
+            });
         }
         assert!((b.heading() - 0.39).abs() < 1e-9, "{}", b.heading());
     }

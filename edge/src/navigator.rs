@@ -395,7 +395,6 @@ impl Navigator {
         };
         // The walls in view keep a tracked heading on the building's axes
         // (not while the head turns fast: see HeadingFromWalls).
-        let last_frame_t = self.last_estimate.map(|(t, _)| t);
         let head_rate_rps = match self.last_estimate {
             Some((t, last)) if frame.t_s > t => {
                 last.rotation.angle_to(&pose.rotation) / (frame.t_s - t)
@@ -428,16 +427,13 @@ impl Navigator {
         let position = Vector2::new(pose.translation.x, pose.translation.y);
         // Steering is by the body's heading, not the swaying, scanning
         // head's. A lost frame's rotation is the gyroscope's, so it still
-        // tells how the head turned. The head's motion this frame shows
-        // was made since the frame before, under the cue acted on then:
-        // taken as made under the cue acted on from now, a turn cue that
-        // flips with Stop & Scan frame by frame credits the body with each
-        // scan's first head motion (measured on the course: 15 degrees
-        // off, and Straight given toward a wall the body faced).
-        let acting = self.cues.acting_on(last_frame_t.unwrap_or(frame.t_s));
+        // tells how the head turned.
+        let cues = &self.cues;
         let heading = self
             .body
-            .update(frame.t_s, position, camera_heading(&pose), acting);
+            .update(frame.t_s, position, camera_heading(&pose), |t| {
+                cues.acting_on(t)
+            });
         let mut out = NavOutput {
             cue: Cue::StopScan,
             stop: None,

@@ -113,7 +113,7 @@ pub fn odometry(
 /// initialised on), as the wearable would live: each frame decoded, the
 /// gyroscope integrated since the frame before, one navigator step. `each`
 /// sees every frame's time (s since frame `first`), its output and the
-/// navigator, and can stop the replay. Returns the frames stepped.
+/// navigator, and can stop the replay.
 pub fn navigate(
     seq: &Sequence,
     k: &Intrinsics,
@@ -121,7 +121,7 @@ pub fn navigate(
     first: usize,
     nav: &mut Navigator,
     each: &mut dyn FnMut(f64, &NavOutput, &mut Navigator) -> ControlFlow<()>,
-) -> Result<usize> {
+) -> Result<()> {
     let Some(t0) = seq.frames.get(first).map(|f| f.rgb_t_s) else {
         bail!(
             "{}: no frame {first} to start from ({} frames)",
@@ -130,7 +130,6 @@ pub fn navigate(
         );
     };
     let mut prev_t: Option<f64> = None;
-    let mut stepped = 0;
     for pair in &seq.frames[first..] {
         let (rgb, depth) =
             load_rgbd(seq, pair, k).with_context(|| format!("frame at {:.3} s", pair.rgb_t_s))?;
@@ -145,10 +144,9 @@ pub fn navigate(
             gyro_cur_from_prev: gyro,
             pose_override: None,
         });
-        stepped += 1;
         if each(t, &out, nav).is_break() {
             break;
         }
     }
-    Ok(stepped)
+    Ok(())
 }

@@ -1235,7 +1235,7 @@ mod tests {
         assert_eq!(
             r.trace[first].collisions,
             Some(0),
-            "counted only once touching"
+            "first counted at a contact, not before it"
         );
     }
 

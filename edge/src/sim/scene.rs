@@ -348,18 +348,9 @@ impl LevelScene {
         let (lo, hi) = rect
             .iter()
             .fold((rect[0], rect[0]), |(lo, hi), c| (lo.inf(c), hi.sup(c)));
-        let (c0, r0, c1, r1) = self.index_range(lo, hi, 0.0);
-        for r in r0..=r1 {
-            for c in c0..=c1 {
-                for &id in &self.index[r * self.index_cols + c] {
-                    let s = &self.solids[id as usize];
-                    if s.meets_band(band_m) && convex_quads_overlap(&rect, &s.footprint) {
-                        return false;
-                    }
-                }
-            }
-        }
-        true
+        !self.any_solid_near(lo, hi, 0.0, band_m, |s| {
+            convex_quads_overlap(&rect, &s.footprint)
+        })
     }
 
     /// Whether a disc of `radius_m` can slide along the segment `a`-`b`
@@ -380,18 +371,30 @@ impl LevelScene {
         if !inside(a) || !inside(b) {
             return false;
         }
-        let (c0, r0, c1, r1) = self.index_range(a.inf(&b), a.sup(&b), radius_m);
-        for r in r0..=r1 {
-            for c in c0..=c1 {
-                for &id in &self.index[r * self.index_cols + c] {
+        !self.any_solid_near(a.inf(&b), a.sup(&b), radius_m, band_m, |s| {
+            s.segment_distance(a, b) < radius_m
+        })
+    }
+
+    /// Whether `meets` holds for a solid in `band_m` indexed within
+    /// `margin` of the box `lo`-`hi`.
+    fn any_solid_near(
+        &self,
+        lo: Vector2<f64>,
+        hi: Vector2<f64>,
+        margin: f64,
+        band_m: (f64, f64),
+        mut meets: impl FnMut(&Solid) -> bool,
+    ) -> bool {
+        let (c0, r0, c1, r1) = self.index_range(lo, hi, margin);
+        (r0..=r1).any(|r| {
+            (c0..=c1).any(|c| {
+                self.index[r * self.index_cols + c].iter().any(|&id| {
                     let s = &self.solids[id as usize];
-                    if s.meets_band(band_m) && s.segment_distance(a, b) < radius_m {
-                        return false;
-                    }
-                }
-            }
-        }
-        true
+                    s.meets_band(band_m) && meets(s)
+                })
+            })
+        })
     }
 
     /// Horizontal distance from `center` to the nearest solid meeting the
