@@ -13,14 +13,19 @@
 //!   [`SETTLE_S`] (a turn has run out): the direction of travel over the
 //!   last [`TRAVEL_WINDOW_S`], if the user covered at least
 //!   [`MIN_TRAVEL_M`] in it; the head's offset from it is noted;
-//! - acting on Stop & Scan, or on no cue yet: the body stands still; only
-//!   the head moves;
+//! - acting on Stop & Scan, or on no cue yet: the body stands still once
+//!   a turn before has slowed to a stop (as far as the user model still
+//!   turns and the head turns with it); only the head moves;
 //! - otherwise (turning, starting off): the body turns with the head, and
 //!   the head's offset from the body returns to zero at a head's pace
-//!   ([`HEAD_RECENTRE_RPS`]), as after a scan.
+//!   ([`HEAD_RECENTRE_RPS`]), as after a scan; on a turn cue, though, the
+//!   body turns only the way the user model turns it, and at most
+//!   [`MAX_TURN_RATIO`] times as far: the head coming back from a scan
+//!   faster than that pace is not the body turning.
 //!
-//! "Acted on" uses the cue generator's model of the user (its reaction
-//! time). Allocation-free: the travel history is a fixed ring.
+//! "Acted on" and "the way the model turns it" use the cue generator's
+//! model of the user (its reaction time, turn rate and ramps).
+//! Allocation-free: the travel history is a fixed ring.
 
 use nalgebra::Vector2;
 use wayfinder_api::Cue;
@@ -41,8 +46,26 @@ pub const TRAVEL_WINDOW_S: f64 = 0.5;
 pub const MIN_TRAVEL_M: f64 = 0.2;
 
 /// How fast the head's offset from the body is assumed to return to zero
-/// when the user is not scanning, rad/s.
-pub const HEAD_RECENTRE_RPS: f64 = 180f64.to_radians();
+/// when the user is not scanning, rad/s: the user's head speed, calibrated
+/// like the user model's reaction time (250 deg/s: the simulated walker's).
+/// Measured: at 180 deg/s, each return from a scan was credited 2 degrees
+/// a frame to the body; on the office's Kitchen -> Fridge with a third of
+/// the frames 400 ms late, the estimate turned 17 degrees from the body
+/// while the user walked off on Straight, and Straight was given toward
+/// the fridge on 4 frames (0 at 250 deg/s).
+pub const HEAD_RECENTRE_RPS: f64 = 250f64.to_radians();
+
+/// On a turn cue, the body's turn in a frame is at most this many times
+/// the user model's (a user turning up to twice the model's rate is
+/// followed), so that a head that comes back faster than
+/// [`HEAD_RECENTRE_RPS`] (a user's head pace is not known exactly) is not
+/// taken for the body. Measured on the course (20 pairs, seed 1) with the
+/// pace at 180 deg/s against the simulated walker's 250: where a refused
+/// turn alternates with Stop & Scan frame by frame, each Stop & Scan
+/// frame started a head scan, the next frame's head came back, and the
+/// estimate drifted 2 degrees a frame, up to 19 degrees from the body,
+/// while the body turned a fraction of a degree.
+pub const MAX_TURN_RATIO: f64 = 2.0;
 
 /// Positions kept (more than the window at 30 Hz, with dropped frames).
 const RING: usize = 32;
@@ -93,9 +116,11 @@ impl BodyHeading {
     }
 
     /// Updates with the frame at `t_s`: the camera's floor position and
-    /// heading, and `acting_on`, the user model's cue acted on at a time
-    /// (`None`: none yet) with the time they started acting on it. Returns
-    /// the body heading.
+    /// heading, and the user model: `acting_on`, the cue acted on at a time
+    /// (`None`: none yet) with the time they started acting on it, and
+    /// `model_turn`, the body's rotation between two times, rad
+    /// counter-clockwise ([`crate::guidance::CueGenerator::model_rotation`]).
+    /// Returns the body heading.
     ///
     /// The head's motion this frame shows was made since the frame before,
     /// so it is read under the cue acted on then, not from now on: read
@@ -109,6 +134,7 @@ impl BodyHeading {
         position: Vector2<f64>,
         head_rad: f64,
         acting_on: impl Fn(f64) -> Option<(Cue, f64)>,
+        model_turn: impl Fn(f64, f64) -> f64,
     ) -> f64 {
         self.push(t_s, position);
         if !self.started {
@@ -119,7 +145,8 @@ impl BodyHeading {
             return self.body;
         }
         let acting = acting_on(self.last_t);
-        let dt = (t_s - self.last_t).max(0.0);
+        let from = self.last_t;
+        let dt = (t_s - from).max(0.0);
         self.last_t = t_s;
         match acting {
             Some((Cue::Straight, since)) if t_s - since >= SETTLE_S => {
@@ -131,6 +158,19 @@ impl BodyHeading {
                 }
             }
             None | Some((Cue::StopScan | Cue::Arrived, _)) => {
+                // A turn slowing to a stop: as far as the user model still
+                // turns, and the head turned with it.
+                let head_turn = wrap_angle(head_rad - self.body - self.offset);
+                let body_turn = within(head_turn, model_turn(from, t_s), 1.0);
+                self.body = wrap_angle(self.body + body_turn);
+                self.offset = wrap_angle(head_rad - self.body);
+            }
+            Some((Cue::TurnLeft | Cue::TurnRight, _)) => {
+                let body = self.body;
+                self.follow_head(head_rad, dt);
+                let followed = wrap_angle(self.body - body);
+                let body_turn = within(followed, model_turn(from, t_s), MAX_TURN_RATIO);
+                self.body = wrap_angle(body + body_turn);
                 self.offset = wrap_angle(head_rad - self.body);
             }
             Some(_) => self.follow_head(head_rad, dt),
@@ -170,6 +210,18 @@ impl BodyHeading {
     }
 }
 
+/// `observed` (a body turn the head shows, rad) held between 0 and `ratio`
+/// times the user model's turn `model`: never the other way, never more
+/// than the cues explain.
+fn within(observed: f64, model: f64, ratio: f64) -> f64 {
+    let (lo, hi) = if model >= 0.0 {
+        (0.0, ratio * model)
+    } else {
+        (ratio * model, 0.0)
+    };
+    observed.clamp(lo, hi)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -184,7 +236,13 @@ mod tests {
         for k in 0..120 {
             let t = k as f64 * DT;
             let sway = 5f64.to_radians() * (std::f64::consts::PI * t).sin();
-            let est = b.update(t, dir * t, body + sway, |_| Some((Cue::Straight, -1.0)));
+            let est = b.update(
+                t,
+                dir * t,
+                body + sway,
+                |_| Some((Cue::Straight, -1.0)),
+                |_, _| 0.0,
+            );
             if t > 0.6 {
                 assert!((est - body).abs() < 1e-9, "t {t}: {est}");
                 assert!((b.head_offset() - sway).abs() < 1e-9);
@@ -196,13 +254,17 @@ mod tests {
     fn a_scanning_head_does_not_turn_the_body() {
         let mut b = BodyHeading::new();
         let body = -1.0f64;
-        b.update(0.0, Vector2::zeros(), body, |_| None);
+        b.update(0.0, Vector2::zeros(), body, |_| None, |_, _| 0.0);
         for k in 1..90 {
             let t = k as f64 * DT;
             let scan = 45f64.to_radians() * (std::f64::consts::PI * t).sin();
-            let est = b.update(t, Vector2::zeros(), body + scan, |_| {
-                Some((Cue::StopScan, 0.0))
-            });
+            let est = b.update(
+                t,
+                Vector2::zeros(),
+                body + scan,
+                |_| Some((Cue::StopScan, 0.0)),
+                |_, _| 0.0,
+            );
             assert!((est - body).abs() < 1e-12, "{est}");
         }
     }
@@ -210,10 +272,16 @@ mod tests {
     #[test]
     fn after_a_scan_the_head_recentres_and_the_body_turns_with_it() {
         let mut b = BodyHeading::new();
-        b.update(0.0, Vector2::zeros(), 0.0, |_| None);
+        b.update(0.0, Vector2::zeros(), 0.0, |_| None, |_, _| 0.0);
         // The scan ends 30 degrees to the left.
         let left = 30f64.to_radians();
-        b.update(DT, Vector2::zeros(), left, |_| Some((Cue::StopScan, 0.0)));
+        b.update(
+            DT,
+            Vector2::zeros(),
+            left,
+            |_| Some((Cue::StopScan, 0.0)),
+            |_, _| 0.0,
+        );
         assert!((b.heading()).abs() < 1e-12);
         // Now a Turn right: the head comes back to the body in 1/6 s while
         // the body turns right at 60 deg/s.
@@ -225,64 +293,90 @@ mod tests {
             t += DT;
             body += rate * DT;
             head_offset = (head_offset - HEAD_RECENTRE_RPS * DT).max(0.0);
-            let est = b.update(t, Vector2::zeros(), body + head_offset, |_| {
-                Some((Cue::TurnRight, DT))
-            });
+            let est = b.update(
+                t,
+                Vector2::zeros(),
+                body + head_offset,
+                |_| Some((Cue::TurnRight, DT)),
+                |from, to| rate * (to - from),
+            );
             assert!((est - body).abs() < 1e-9, "{} vs {}", est, body);
         }
     }
 
     /// The simulated walker, standing, told Turn left and Stop & Scan on
-    /// alternate frames (the pulse a refused turn makes): its body barely
-    /// turns, while its head starts a scan on every Stop & Scan frame. Fed
-    /// the walker's true camera heading and the user model's cues (reaction
-    /// time as the walker's), the estimate stays with the body (4.7 degrees
-    /// off with the cue acted on from each frame on).
+    /// alternate frames (the pulse a refused turn makes), then on an
+    /// irregular pattern as the course's refusals make it: its body turns a
+    /// little, while its head starts a scan on every Stop & Scan frame.
+    /// Fed the walker's true camera heading and the cue generator's user
+    /// model (reaction time as the walker's), the estimate stays with the
+    /// body, within 2 degrees on both (measured 0.2 and 1.1). The regular
+    /// pulse was 4.7 degrees off with the cue acted on from each frame on;
+    /// the irregular one 7.7 off with a recentring pace of 180 deg/s, and
+    /// 4.7 at the walker's 250 but with the body's turn not held to the
+    /// user model's (`MAX_TURN_RATIO`, the turn's slowing tail).
     #[test]
     fn a_turn_stop_pulse_does_not_turn_the_estimate_away_from_the_body() {
+        use crate::guidance::{CueConfig, CueGenerator};
         use crate::sim::walker::{Walker, WalkerParams};
         let building = crate::cli::load_building("office").expect("sample");
         let level = crate::cli::level_scene(&building, Some(0)).expect("level 0");
         let params = WalkerParams::default();
-        let reaction = params.reaction_delay_s;
         let start = Vector2::from(building.find_poi("Kitchen").expect("poi").at);
         let mut w = Walker::new(params, start, 0.5, 0.0);
         let mut b = BodyHeading::new();
-        let mut given: Vec<(f64, Cue)> = Vec::new();
+        let mut cues = CueGenerator::new(CueConfig {
+            reaction_s: params.reaction_delay_s,
+            ..CueConfig::default()
+        });
         let steps_per_frame = 10;
         let dt = DT / steps_per_frame as f64;
-        let acted_on = |given: &[(f64, Cue)], t: f64| {
-            given
-                .iter()
-                .rev()
-                .find(|g| g.0 + reaction <= t + 1e-9)
-                .map(|g| (g.1, g.0 + reaction))
-        };
+        // The course's pattern (Door 1 -> Door 2, 5.0-5.5 s): L L S L S L S
+        // L S L S S S S ..., as turn (1) or stop (0).
+        let irregular = [1, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 0, 0, 0, 0, 1, 1, 1, 0, 0];
         let mut worst = 0.0f64;
-        for frame in 0..180 {
+        let mut worst_regular = 0.0f64;
+        for frame in 0..300 {
             let t = frame as f64 * DT;
+            if frame == 180 {
+                worst_regular = worst;
+            }
             let head = crate::navigator::camera_heading(&w.camera_pose());
-            let est = b.update(t, w.position, head, |at| acted_on(&given, at));
+            let est = b.update(
+                t,
+                w.position,
+                head,
+                |at| cues.acting_on(at),
+                |from, to| cues.model_rotation(from, to),
+            );
             if t >= 2.0 {
                 worst = worst.max(wrap_angle(est - w.heading_rad).abs());
             }
-            // 2 s of Stop & Scan, then the pulse.
-            let cue = if t < 2.0 || frame % 2 == 0 {
-                Cue::StopScan
+            // 2 s of Stop & Scan, then the pulse, then the irregular one.
+            let turn = t >= 2.0
+                && if frame < 180 {
+                    frame % 2 == 1
+                } else {
+                    irregular[frame % irregular.len()] == 1
+                };
+            let cue = if turn {
+                cues.steer_predicted(-1.0, t)
             } else {
-                Cue::TurnLeft
+                cues.stop(t)
             };
-            if given.last().map(|g| g.1) != Some(cue) {
-                given.push((t, cue));
-            }
             w.give_cue(cue);
             for _ in 0..steps_per_frame {
                 w.step_cued(&level, dt);
             }
         }
         assert!(
+            worst_regular < 2f64.to_radians(),
+            "the estimate strayed {:.1} degrees from the body on the regular pulse",
+            worst_regular.to_degrees()
+        );
+        assert!(
             worst < 2f64.to_radians(),
-            "the estimate strayed {:.1} degrees from the body",
+            "the estimate strayed {:.1} degrees from the body on the irregular pulse",
             worst.to_degrees()
         );
     }
@@ -291,12 +385,16 @@ mod tests {
     fn standing_still_on_straight_follows_the_head() {
         // Blocked on Straight: no travel, so the head's turns are the body's.
         let mut b = BodyHeading::new();
-        b.update(0.0, Vector2::zeros(), 0.0, |_| None);
+        b.update(0.0, Vector2::zeros(), 0.0, |_| None, |_, _| 0.0);
         for k in 1..40 {
             let t = k as f64 * DT;
-            b.update(t, Vector2::zeros(), 0.01 * k as f64, |_| {
-                Some((Cue::Straight, -5.0))
-            });
+            b.update(
+                t,
+                Vector2::zeros(),
+                0.01 * k as f64,
+                |_| Some((Cue::Straight, -5.0)),
+                |_, _| 0.0,
+            );
         }
         assert!((b.heading() - 0.39).abs() < 1e-9, "{}", b.heading());
     }

@@ -320,6 +320,30 @@ impl CueGenerator {
         rotation
     }
 
+    /// The body's rotation between `from_s` and `to_s` by the user model
+    /// (the cues given, the reaction time, the turn rate and its ramps),
+    /// rad counter-clockwise: what the user has turned, as far as the cues
+    /// tell.
+    pub fn model_rotation(&self, from_s: f64, to_s: f64) -> f64 {
+        let c = &self.config;
+        let Some(mut tau) = self.model_start(from_s) else {
+            return 0.0;
+        };
+        let dt = 1.0 / PREDICTION_HZ;
+        let max_dw = c.user_turn_accel_rps2 * dt;
+        let (mut w, mut rotation) = (0.0, 0.0);
+        while tau < to_s {
+            // The cues given, and no other (the cue "given at infinity").
+            let (_, rate) = self.commanded(tau, f64::INFINITY, Cue::StopScan, 0.0);
+            w += (rate - w).clamp(-max_dw, max_dw);
+            if tau >= from_s {
+                rotation += w * dt;
+            }
+            tau += dt;
+        }
+        rotation
+    }
+
     /// Where the user model starts for a prediction at `t_s`: the first cue
     /// remembered, at most [`PREDICTION_HISTORY_S`] back (the user at rest
     /// then); `None` before any cue.
@@ -698,6 +722,26 @@ mod tests {
         assert_eq!(g.acting_on(1.3), Some((Cue::StopScan, 1.3)));
         assert_eq!(g.acting_on(2.2), Some((Cue::StopScan, 1.3)));
         assert_eq!(g.acting_on(2.31), Some((Cue::TurnLeft, 2.3)));
+    }
+
+    #[test]
+    fn the_model_rotation_turns_a_reaction_time_late_ramps_and_slows_to_a_stop() {
+        let mut g = CueGenerator::new(CueConfig::default());
+        g.stop(0.0);
+        assert_eq!(g.steer_predicted(deg(-90.0), 1.0), Cue::TurnLeft);
+        // Nothing before the reaction time has passed.
+        assert!(g.model_rotation(0.5, 1.3).abs() < 1e-9);
+        // Then 60 deg/s once the ramp (1/6 s) is done, counter-clockwise.
+        let steady = g.model_rotation(1.6, 1.7).to_degrees();
+        assert!((steady - 6.0).abs() < 0.05, "{steady}");
+        let ramp = g.model_rotation(1.3, 1.4).to_degrees();
+        assert!(ramp > 0.5 && ramp < 6.0, "{ramp}");
+        // Stop at 2 s: acted on at 2.3 s, the turn slows over 1/6 s,
+        // turning 60^2 / (2 * 360) = 5 degrees more, then stands.
+        g.stop(2.0);
+        let tail = g.model_rotation(2.3, 3.0).to_degrees();
+        assert!((tail - 5.0).abs() < 0.2, "{tail}");
+        assert!(g.model_rotation(2.5, 3.0).abs() < 1e-9);
     }
 
     #[test]

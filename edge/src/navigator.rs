@@ -108,7 +108,10 @@ pub struct NavigatorConfig {
     /// (the arc's first millimetres cross into a cell one chamfer step
     /// nearer the wall), held, and given again. Letting the check allow
     /// one cell nearer ended the deadlock (arrived in 37 s) but Door 2 ->
-    /// Door 1 then met 4 collisions (0 with the hold alone).
+    /// Door 1 then met 4 collisions (0 with the hold alone). Measured again
+    /// with the check on interpolated clearance (2026-12-21, course, seed
+    /// 1): 3 of the first 6 runs ran out of time at 0.02-0.06 m/s, every
+    /// turn from rest allowed for a frame and then held.
     pub hold_refusals: bool,
 }
 
@@ -277,6 +280,9 @@ pub struct Navigator {
     /// The first scan for a new destination: `Some(None)` until it starts,
     /// then until when it lasts, s.
     start_scan: Option<Option<f64>>,
+    /// Inside the blocked band, the clearance the motion check holds the
+    /// user to, m ([`Navigator::band_reference`]).
+    band_reference_m: Option<f64>,
 }
 
 impl Navigator {
@@ -319,6 +325,7 @@ impl Navigator {
             bump: None,
             last_estimate: None,
             start_scan: None,
+            band_reference_m: None,
         }
     }
 
@@ -429,11 +436,13 @@ impl Navigator {
         // head's. A lost frame's rotation is the gyroscope's, so it still
         // tells how the head turned.
         let cues = &self.cues;
-        let heading = self
-            .body
-            .update(frame.t_s, position, camera_heading(&pose), |t| {
-                cues.acting_on(t)
-            });
+        let heading = self.body.update(
+            frame.t_s,
+            position,
+            camera_heading(&pose),
+            |t| cues.acting_on(t),
+            |from, to| cues.model_rotation(from, to),
+        );
         let mut out = NavOutput {
             cue: Cue::StopScan,
             stop: None,
@@ -508,6 +517,7 @@ impl Navigator {
             && self.config.motion_check
             && moving
             && !self.motion_is_clear(frame.t_s, position, heading, out.cue);
+        self.note_band_reference(position);
         if refused && self.config.hold_refusals {
             let rest = frame.t_s + self.cues.time_to_rest(frame.t_s);
             self.alert_until_s = self.alert_until_s.max(rest);
@@ -751,11 +761,12 @@ impl Navigator {
     /// faces `heading`, leaves them a way to stop clear: the body's centre,
     /// moved as the user model predicts for the cue held for
     /// [`MOTION_HOLD_S`] and then Stop & Scan
-    /// ([`CueGenerator::predict_motion`]), never enters a blocked cell
-    /// (within the body's radius of an obstacle: where the plan never
-    /// goes) nearer to an obstacle than the cell it starts in. A user
-    /// already there (beside a wall after a slide, or placed there by a
-    /// pose's error) may move along or away, not closer.
+    /// ([`CueGenerator::predict_motion`]), never comes nearer an obstacle
+    /// than [`Navigator::motion_floor`] (the map's distance, interpolated
+    /// between cells: [`ChamferMap::clearance_at`]). Outside the blocked
+    /// band (where the plan never goes) that is the band's edge; a user
+    /// already inside it (beside a wall after a slide, or placed there by
+    /// a pose's error) may move along or away, not closer.
     ///
     /// Measured (course, 20 pairs, seed 1): holding the user to the
     /// inflation's margin instead (0.30 m), 3 of the 20 runs stood still
@@ -764,24 +775,52 @@ impl Navigator {
     /// gaps there); relaxed to the plan's own clearance over the next 1.5
     /// m, the batch's first 2 runs did the same.
     fn motion_is_clear(&self, t_s: f64, position: Vector2<f64>, heading: f64, cue: Cue) -> bool {
-        let Some(start) = self.gtm.cell_of(position) else {
+        let Some(here) = self.chamfer.clearance_at(&self.gtm, position) else {
             return true;
         };
-        let start_units = self.chamfer.units(start.0, start.1);
+        let floor = self.motion_floor(here);
         let (sin, cos) = heading.sin_cos();
-        let mut last = start;
         self.cues.predict_motion(t_s, cue, MOTION_HOLD_S, |d, _| {
             let p = position + Vector2::new(cos * d.x - sin * d.y, sin * d.x + cos * d.y);
-            let Some(cell) = self.gtm.cell_of(p) else {
-                return false;
-            };
-            if cell == last {
-                return true;
-            }
-            last = cell;
-            !self.weights.is_blocked(cell.0, cell.1)
-                || self.chamfer.units(cell.0, cell.1) >= start_units
+            self.chamfer
+                .clearance_at(&self.gtm, p)
+                .is_some_and(|c| c >= floor)
         })
+    }
+
+    /// The clearance the user's body centre is held to inside the blocked
+    /// band, m, for a user whose clearance is `here_m` now: where they
+    /// stood when they entered the band, or where they stand now if that
+    /// is nearer by more than [`MOTION_TOLERANCE_M`] (the map moved the
+    /// obstacle, or the user moved unlike the model); `None` outside the
+    /// band. Fixed while the user stays in the band, so that the tolerance
+    /// cannot creep them nearer frame by frame.
+    fn band_reference(&self, here_m: f64) -> Option<f64> {
+        if here_m >= self.weights.blocked_within_m(self.gtm.cell_m()) {
+            return None;
+        }
+        Some(
+            self.band_reference_m
+                .filter(|&r| here_m >= r - MOTION_TOLERANCE_M)
+                .unwrap_or(here_m),
+        )
+    }
+
+    /// Keeps [`Navigator::band_reference`] for the user at `position`, for
+    /// the next frames' motion checks.
+    fn note_band_reference(&mut self, position: Vector2<f64>) {
+        if let Some(here) = self.chamfer.clearance_at(&self.gtm, position) {
+            self.band_reference_m = self.band_reference(here);
+        }
+    }
+
+    /// The least clearance a cue's motion may bring the body's centre to
+    /// from clearance `here_m`, m: [`MOTION_TOLERANCE_M`] (the map's
+    /// noise along a wall) short of the blocked band's edge, or of the
+    /// user's reference inside it ([`Navigator::band_reference`]).
+    fn motion_floor(&self, here_m: f64) -> f64 {
+        let edge = self.weights.blocked_within_m(self.gtm.cell_m());
+        self.band_reference(here_m).unwrap_or(edge) - MOTION_TOLERANCE_M
     }
 
     /// The stall check: Straight for [`STALL_S`] without moving
@@ -833,6 +872,12 @@ impl Navigator {
         (k > 0).then(|| self.gtm.centre(self.path[k]))
     }
 }
+
+/// How much nearer an obstacle a cue's predicted motion may bring the
+/// body's centre than the motion check's reference (the blocked band's
+/// edge, or where the user entered the band), m: the mapped face of a
+/// straight wall wanders by a fraction of a cell along it.
+pub const MOTION_TOLERANCE_M: f64 = 0.01;
 
 /// How long a cue is assumed held before the next frame can change it, s
 /// (two frames at 30 Hz: one may be dropped).
@@ -1275,6 +1320,7 @@ mod tests {
             match cue {
                 Cue::Straight => nav.cues.steer_predicted(0.0, t),
                 Cue::TurnLeft => nav.cues.steer_predicted(-1.0, t),
+                Cue::TurnRight => nav.cues.steer_predicted(1.0, t),
                 _ => nav.cues.stop(t),
             };
         }
@@ -1300,6 +1346,74 @@ mod tests {
         let (nav, ..) = on_known_floor(&wall_across(5.78));
         let (here, east) = (Vector2::new(5.0, 5.0), Vector2::new(1.0, 0.0));
         assert!(!nav.alert.obstacle_ahead(&nav.gtm, here, east));
+    }
+
+    /// A wall mapped along x at y = 4.725 (cell centres), two cells nearer
+    /// (y = 4.825) from x = 5 on: a mapped face that wanders, as a real
+    /// one does.
+    fn wandering_wall() -> Vec<Vector2<f64>> {
+        (0..80)
+            .map(|k| {
+                let x = 3.025 + k as f64 * 0.05;
+                Vector2::new(x, if x < 5.0 { 4.725 } else { 4.825 })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn inside_the_blocked_band_a_turn_away_is_clear_where_the_mapped_wall_steps_nearer() {
+        // The user stands inside the blocked band (0.25 m from the wall's
+        // cells, interpolated), facing +x along the wall, 3 mm before the cell border
+        // beyond which the wall is mapped nearer. A turn to the
+        // left (away) from rest moves the body about 3 mm on before it
+        // leaves: by cells, that is a cell nearer the wall, and every
+        // cue was refused there (a user stood beside the course's west
+        // wall until the time limit); by the distance interpolated
+        // between cells it is 5 mm nearer, within the tolerance.
+        let (mut nav, ..) = on_known_floor(&wandering_wall());
+        let at = Vector2::new(4.997, 5.02);
+        let here = nav.chamfer.clearance_at(&nav.gtm, at).expect("on the map");
+        assert!(here < 0.3 && here > 0.2, "{here}");
+        cued_for_two_seconds(&mut nav, Cue::StopScan);
+        assert!(nav.motion_is_clear(2.0, at, 0.0, Cue::TurnLeft));
+        // Turning on toward the wall: no.
+        let (mut nav, ..) = on_known_floor(&wandering_wall());
+        cued_for_two_seconds(&mut nav, Cue::TurnRight);
+        assert!(!nav.motion_is_clear(2.0, at, 0.0, Cue::TurnRight));
+    }
+
+    #[test]
+    fn inside_the_blocked_band_the_tolerance_does_not_creep_the_user_nearer() {
+        // Along a straight wall (cells at y = 4.725), a user inside the band
+        // moves nearer 4 mm per frame, then away and back: the floor the
+        // motion check holds them to stays where they entered the band
+        // (1 cm short of it), so that no run of moves each within the
+        // tolerance takes them further.
+        let wall: Vec<_> = (0..80)
+            .map(|k| Vector2::new(3.025 + k as f64 * 0.05, 4.725))
+            .collect();
+        let (mut nav, ..) = on_known_floor(&wall);
+        let clearance = |nav: &Navigator, y: f64| {
+            let at = Vector2::new(5.0, y);
+            nav.chamfer.clearance_at(&nav.gtm, at).expect("on the map")
+        };
+        nav.note_band_reference(Vector2::new(5.0, 5.2));
+        assert_eq!(nav.band_reference_m, None, "outside the band");
+        nav.note_band_reference(Vector2::new(5.0, 4.99));
+        let entered = nav.motion_floor(clearance(&nav, 4.99));
+        for (k, dy) in [0.004, 0.008, -0.01, 0.0, 0.008].into_iter().enumerate() {
+            let y = 4.99 - dy;
+            nav.note_band_reference(Vector2::new(5.0, y));
+            assert_eq!(nav.motion_floor(clearance(&nav, y)), entered, "frame {k}");
+        }
+        // Pushed nearer than that (the map moved the wall, or the user moved
+        // unlike the model), the user is held where they are, not frozen
+        // by a floor they are already past.
+        let y = 4.99 - 0.03;
+        nav.note_band_reference(Vector2::new(5.0, y));
+        let here = clearance(&nav, y);
+        assert!(here < entered);
+        assert!((nav.motion_floor(here) - (here - MOTION_TOLERANCE_M)).abs() < 1e-12);
     }
 
     #[test]

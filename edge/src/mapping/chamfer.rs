@@ -16,6 +16,8 @@
 //!
 //! Frame: the global map's cells.
 
+use nalgebra::Vector2;
+
 use super::global_map::GlobalMap;
 use super::tiled_grid::TiledGrid;
 
@@ -60,6 +62,32 @@ impl ChamferMap {
     #[inline]
     pub fn metres(&self, i: usize, j: usize, cell_m: f64) -> f64 {
         self.units(i, j) as f64 / UNITS_PER_CELL as f64 * cell_m
+    }
+
+    /// The distance of a point `p` (building frame, m) to the nearest
+    /// obstacle, m: the distances at the centres of the four cells around
+    /// it, interpolated bilinearly (continuous, so that a point moving a
+    /// millimetre changes it by about a millimetre, where a cell's own
+    /// distance jumps by a third of a cell at its border); `None` off the
+    /// map.
+    pub fn clearance_at(&self, gtm: &GlobalMap, p: Vector2<f64>) -> Option<f64> {
+        let cell_m = gtm.cell_m();
+        let (u, v) = (p.x / cell_m - 0.5, p.y / cell_m - 0.5);
+        let (i0, j0) = (u.floor(), v.floor());
+        let (fu, fv) = (u - i0, v - j0);
+        let (w, h) = (gtm.width() as f64, gtm.height() as f64);
+        if !(0.0..w).contains(&(p.x / cell_m)) || !(0.0..h).contains(&(p.y / cell_m)) {
+            return None;
+        }
+        // Beyond the map's edge cells, the edge cell's own distance.
+        let at = |di: f64, dj: f64| {
+            let i = (i0 + di).clamp(0.0, w - 1.0) as usize;
+            let j = (j0 + dj).clamp(0.0, h - 1.0) as usize;
+            self.metres(i, j, cell_m)
+        };
+        let bottom = at(0.0, 0.0) * (1.0 - fu) + at(1.0, 0.0) * fu;
+        let top = at(0.0, 1.0) * (1.0 - fu) + at(1.0, 1.0) * fu;
+        Some(bottom * (1.0 - fv) + top * fv)
     }
 
     /// Cells whose distance changed in the last update.
@@ -202,6 +230,30 @@ mod tests {
         assert_eq!(c.units(53, 54), 3 + 4 * 3);
         assert_eq!(c.units(90, 90), 60);
         assert!((c.metres(55, 50, 0.05) - 0.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn clearance_between_cells_is_interpolated_and_continuous() {
+        let mut m = GlobalMap::new(5.0, 5.0, 0.05, FusionRule::default());
+        make_obstacle(&mut m, 50, 50);
+        let mut c = ChamferMap::new(&m, 20);
+        c.update(&m);
+        let at = |x: f64, y: f64| c.clearance_at(&m, Vector2::new(x, y)).expect("on the map");
+        // At a cell's centre, the cell's own distance.
+        assert!((at(2.775, 2.525) - c.metres(55, 50, 0.05)).abs() < 1e-12);
+        assert!(at(2.525, 2.525).abs() < 1e-12);
+        // Halfway between two centres, the mean of theirs.
+        let mid = 0.5 * (c.metres(55, 50, 0.05) + c.metres(56, 50, 0.05));
+        assert!((at(2.80, 2.525) - mid).abs() < 1e-12);
+        // Across a cell border, 2 mm move it by no more than 2 mm (the
+        // cells' own distances jump 1/60 m there).
+        for k in 0..40 {
+            let x = 2.6 + k as f64 * 0.05;
+            let (a, b) = (at(x - 0.001, 2.51), at(x + 0.001, 2.51));
+            assert!((a - b).abs() <= 0.002 + 1e-12, "at x = {x}: {a} {b}");
+        }
+        assert_eq!(c.clearance_at(&m, Vector2::new(-0.01, 1.0)), None);
+        assert_eq!(c.clearance_at(&m, Vector2::new(1.0, 5.0)), None);
     }
 
     #[test]

@@ -136,6 +136,12 @@ impl PlanningWeights {
         self.weights.get(i, j) == 0
     }
 
+    /// How near an obstacle a cell is blocked, m (cells whose chamfer
+    /// distance is less are).
+    pub fn blocked_within_m(&self, cell_m: f64) -> f64 {
+        self.narrow_units as f64 / UNITS_PER_CELL as f64 * cell_m
+    }
+
     /// The inflation, in chamfer units.
     pub fn inflation_units(&self) -> u16 {
         self.inflation_units
