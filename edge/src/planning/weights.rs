@@ -41,8 +41,11 @@ pub struct WeightConfig {
     /// (the inflation: no narrow band). At the body's radius (0.25) the
     /// course's "no path" stands beside the chairs ended (20 pairs, seed
     /// 1), but the pipeline then allocated once per 40 frames on the office
-    /// walk of the allocation test (the planner's queue, not yet found),
-    /// so it is not the default.
+    /// walk of the allocation test (D* Lite's open list grew past its
+    /// initial 4096 entries: none at 65536), and, measured again on
+    /// 2026-12-21 with the interpolated motion check, the course's
+    /// collisions rose 11 -> 26 (arrivals 85 -> 90 %), so it is not the
+    /// default.
     pub narrow_m: f64,
     /// Extra weight of a cell within the inflation but not blocked (40: a
     /// metre of such cells costs as much as 40 m of open floor).
