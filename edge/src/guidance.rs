@@ -300,24 +300,12 @@ impl CueGenerator {
     /// now until the turn has stopped; the rotation after now is returned.
     pub fn pending_rotation(&self, t_s: f64) -> f64 {
         let c = &self.config;
-        let Some(mut tau) = self.model_start(t_s) else {
-            return 0.0;
-        };
-        let dt = 1.0 / PREDICTION_HZ;
-        let max_dw = c.user_turn_accel_rps2 * dt;
-        let mut w = 0.0;
-        let mut rotation = 0.0;
-        let end = t_s + c.reaction_s + c.user_turn_rate_rps / c.user_turn_accel_rps2 + dt;
-        while tau < end {
-            // From now on the cue is assumed Straight.
-            let (_, rate) = self.commanded(tau, t_s, Cue::Straight, f64::INFINITY);
-            w += (rate - w).clamp(-max_dw, max_dw);
-            if tau >= t_s {
-                rotation += w * dt;
-            }
-            tau += dt;
-        }
-        rotation
+        let end = t_s
+            + c.reaction_s
+            + c.user_turn_rate_rps / c.user_turn_accel_rps2
+            + 1.0 / PREDICTION_HZ;
+        // From now on the cue is assumed Straight.
+        self.rotation_between(t_s, end, t_s, Cue::Straight, f64::INFINITY)
     }
 
     /// The body's rotation between `from_s` and `to_s` by the user model
@@ -325,16 +313,24 @@ impl CueGenerator {
     /// rad counter-clockwise: what the user has turned, as far as the cues
     /// tell.
     pub fn model_rotation(&self, from_s: f64, to_s: f64) -> f64 {
-        let c = &self.config;
+        // The cues given, and no other (the cue "given at infinity").
+        self.rotation_between(from_s, to_s, f64::INFINITY, Cue::StopScan, 0.0)
+    }
+
+    /// The user model's counter-clockwise rotation between `from_s` and
+    /// `to_s`, rad, if `cue` is given at `t_s` and held for `hold_s`
+    /// ([`CueGenerator::commanded`]): run from the cue history (at most
+    /// [`PREDICTION_HISTORY_S`] before `from_s`, at rest then), the turn
+    /// rate changing at most `user_turn_accel` per second.
+    fn rotation_between(&self, from_s: f64, to_s: f64, t_s: f64, cue: Cue, hold_s: f64) -> f64 {
         let Some(mut tau) = self.model_start(from_s) else {
             return 0.0;
         };
         let dt = 1.0 / PREDICTION_HZ;
-        let max_dw = c.user_turn_accel_rps2 * dt;
+        let max_dw = self.config.user_turn_accel_rps2 * dt;
         let (mut w, mut rotation) = (0.0, 0.0);
         while tau < to_s {
-            // The cues given, and no other (the cue "given at infinity").
-            let (_, rate) = self.commanded(tau, f64::INFINITY, Cue::StopScan, 0.0);
+            let (_, rate) = self.commanded(tau, t_s, cue, hold_s);
             w += (rate - w).clamp(-max_dw, max_dw);
             if tau >= from_s {
                 rotation += w * dt;

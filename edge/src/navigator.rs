@@ -281,7 +281,7 @@ pub struct Navigator {
     /// then until when it lasts, s.
     start_scan: Option<Option<f64>>,
     /// Inside the blocked band, the clearance the motion check holds the
-    /// user to, m ([`Navigator::band_reference`]).
+    /// user to, m ([`Navigator::note_band_reference`]).
     band_reference_m: Option<f64>,
 }
 
@@ -513,11 +513,11 @@ impl Navigator {
         // of Straight; this follows the way the user will move on any
         // cue, turns' arcs included).
         let moving = matches!(out.cue, Cue::Straight | Cue::TurnLeft | Cue::TurnRight);
+        self.note_band_reference(position);
         let refused = stop.is_none()
             && self.config.motion_check
             && moving
             && !self.motion_is_clear(frame.t_s, position, heading, out.cue);
-        self.note_band_reference(position);
         if refused && self.config.hold_refusals {
             let rest = frame.t_s + self.cues.time_to_rest(frame.t_s);
             self.alert_until_s = self.alert_until_s.max(rest);
@@ -775,10 +775,10 @@ impl Navigator {
     /// gaps there); relaxed to the plan's own clearance over the next 1.5
     /// m, the batch's first 2 runs did the same.
     fn motion_is_clear(&self, t_s: f64, position: Vector2<f64>, heading: f64, cue: Cue) -> bool {
-        let Some(here) = self.chamfer.clearance_at(&self.gtm, position) else {
+        if self.gtm.cell_of(position).is_none() {
             return true;
-        };
-        let floor = self.motion_floor(here);
+        }
+        let floor = self.motion_floor();
         let (sin, cos) = heading.sin_cos();
         self.cues.predict_motion(t_s, cue, MOTION_HOLD_S, |d, _| {
             let p = position + Vector2::new(cos * d.x - sin * d.y, sin * d.x + cos * d.y);
@@ -788,39 +788,33 @@ impl Navigator {
         })
     }
 
-    /// The clearance the user's body centre is held to inside the blocked
-    /// band, m, for a user whose clearance is `here_m` now: where they
-    /// stood when they entered the band, or where they stand now if that
-    /// is nearer by more than [`MOTION_TOLERANCE_M`] (the map moved the
-    /// obstacle, or the user moved unlike the model); `None` outside the
-    /// band. Fixed while the user stays in the band, so that the tolerance
-    /// cannot creep them nearer frame by frame.
-    fn band_reference(&self, here_m: f64) -> Option<f64> {
-        if here_m >= self.weights.blocked_within_m(self.gtm.cell_m()) {
-            return None;
-        }
-        Some(
-            self.band_reference_m
-                .filter(|&r| here_m >= r - MOTION_TOLERANCE_M)
-                .unwrap_or(here_m),
-        )
-    }
-
-    /// Keeps [`Navigator::band_reference`] for the user at `position`, for
-    /// the next frames' motion checks.
+    /// Notes, for the user at `position`, the clearance the motion check
+    /// holds their body's centre to inside the blocked band (`None`
+    /// outside it): where they stood when they entered the band, or where
+    /// they stand now if that is nearer by more than
+    /// [`MOTION_TOLERANCE_M`] (the map moved the obstacle, or the user
+    /// moved unlike the model). Fixed while the user stays in the band, so
+    /// that the tolerance cannot creep them nearer frame by frame. Once per
+    /// frame, before the check.
     fn note_band_reference(&mut self, position: Vector2<f64>) {
-        if let Some(here) = self.chamfer.clearance_at(&self.gtm, position) {
-            self.band_reference_m = self.band_reference(here);
-        }
+        let Some(here) = self.chamfer.clearance_at(&self.gtm, position) else {
+            return;
+        };
+        let edge = self.weights.blocked_within_m(self.gtm.cell_m());
+        self.band_reference_m = (here < edge).then(|| {
+            self.band_reference_m
+                .filter(|&r| here >= r - MOTION_TOLERANCE_M)
+                .unwrap_or(here)
+        });
     }
 
-    /// The least clearance a cue's motion may bring the body's centre to
-    /// from clearance `here_m`, m: [`MOTION_TOLERANCE_M`] (the map's
-    /// noise along a wall) short of the blocked band's edge, or of the
-    /// user's reference inside it ([`Navigator::band_reference`]).
-    fn motion_floor(&self, here_m: f64) -> f64 {
+    /// The least clearance a cue's motion may bring the body's centre to,
+    /// m: [`MOTION_TOLERANCE_M`] (the map's noise along a wall) short of
+    /// the blocked band's edge, or of the user's reference inside it
+    /// ([`Navigator::note_band_reference`]).
+    fn motion_floor(&self) -> f64 {
         let edge = self.weights.blocked_within_m(self.gtm.cell_m());
-        self.band_reference(here_m).unwrap_or(edge) - MOTION_TOLERANCE_M
+        self.band_reference_m.unwrap_or(edge) - MOTION_TOLERANCE_M
     }
 
     /// The stall check: Straight for [`STALL_S`] without moving
@@ -1370,15 +1364,19 @@ mod tests {
         // cue was refused there (a user stood beside the course's west
         // wall until the time limit); by the distance interpolated
         // between cells it is 5 mm nearer, within the tolerance.
-        let (mut nav, ..) = on_known_floor(&wandering_wall());
         let at = Vector2::new(4.997, 5.02);
-        let here = nav.chamfer.clearance_at(&nav.gtm, at).expect("on the map");
-        assert!(here < 0.3 && here > 0.2, "{here}");
-        cued_for_two_seconds(&mut nav, Cue::StopScan);
+        let standing_in_the_band = |before: Cue| {
+            let (mut nav, ..) = on_known_floor(&wandering_wall());
+            let here = nav.chamfer.clearance_at(&nav.gtm, at).expect("on the map");
+            assert!(here < 0.3 && here > 0.2, "{here}");
+            nav.note_band_reference(at);
+            cued_for_two_seconds(&mut nav, before);
+            nav
+        };
+        let nav = standing_in_the_band(Cue::StopScan);
         assert!(nav.motion_is_clear(2.0, at, 0.0, Cue::TurnLeft));
         // Turning on toward the wall: no.
-        let (mut nav, ..) = on_known_floor(&wandering_wall());
-        cued_for_two_seconds(&mut nav, Cue::TurnRight);
+        let nav = standing_in_the_band(Cue::TurnRight);
         assert!(!nav.motion_is_clear(2.0, at, 0.0, Cue::TurnRight));
     }
 
@@ -1400,11 +1398,11 @@ mod tests {
         nav.note_band_reference(Vector2::new(5.0, 5.2));
         assert_eq!(nav.band_reference_m, None, "outside the band");
         nav.note_band_reference(Vector2::new(5.0, 4.99));
-        let entered = nav.motion_floor(clearance(&nav, 4.99));
+        let entered = nav.motion_floor();
+        assert!((entered - (clearance(&nav, 4.99) - MOTION_TOLERANCE_M)).abs() < 1e-12);
         for (k, dy) in [0.004, 0.008, -0.01, 0.0, 0.008].into_iter().enumerate() {
-            let y = 4.99 - dy;
-            nav.note_band_reference(Vector2::new(5.0, y));
-            assert_eq!(nav.motion_floor(clearance(&nav, y)), entered, "frame {k}");
+            nav.note_band_reference(Vector2::new(5.0, 4.99 - dy));
+            assert_eq!(nav.motion_floor(), entered, "frame {k}");
         }
         // Pushed nearer than that (the map moved the wall, or the user moved
         // unlike the model), the user is held where they are, not frozen
@@ -1413,7 +1411,7 @@ mod tests {
         nav.note_band_reference(Vector2::new(5.0, y));
         let here = clearance(&nav, y);
         assert!(here < entered);
-        assert!((nav.motion_floor(here) - (here - MOTION_TOLERANCE_M)).abs() < 1e-12);
+        assert!((nav.motion_floor() - (here - MOTION_TOLERANCE_M)).abs() < 1e-12);
     }
 
     #[test]

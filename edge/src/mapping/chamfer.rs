@@ -71,14 +71,12 @@ impl ChamferMap {
     /// distance jumps by a third of a cell at its border); `None` off the
     /// map.
     pub fn clearance_at(&self, gtm: &GlobalMap, p: Vector2<f64>) -> Option<f64> {
+        gtm.cell_of(p)?;
         let cell_m = gtm.cell_m();
         let (u, v) = (p.x / cell_m - 0.5, p.y / cell_m - 0.5);
         let (i0, j0) = (u.floor(), v.floor());
         let (fu, fv) = (u - i0, v - j0);
         let (w, h) = (gtm.width() as f64, gtm.height() as f64);
-        if !(0.0..w).contains(&(p.x / cell_m)) || !(0.0..h).contains(&(p.y / cell_m)) {
-            return None;
-        }
         // Beyond the map's edge cells, the edge cell's own distance.
         let at = |di: f64, dj: f64| {
             let i = (i0 + di).clamp(0.0, w - 1.0) as usize;
@@ -217,12 +215,19 @@ mod tests {
         }
     }
 
-    #[test]
-    fn distances_follow_the_chamfer_metric() {
+    /// A 5 m x 5 m map at 5 cm with one obstacle cell, (50, 50), and its
+    /// distances (capped at 20 cells).
+    fn one_obstacle() -> (GlobalMap, ChamferMap) {
         let mut m = GlobalMap::new(5.0, 5.0, 0.05, FusionRule::default());
         make_obstacle(&mut m, 50, 50);
         let mut c = ChamferMap::new(&m, 20);
         c.update(&m);
+        (m, c)
+    }
+
+    #[test]
+    fn distances_follow_the_chamfer_metric() {
+        let (_, c) = one_obstacle();
         assert_eq!(c.units(50, 50), 0);
         assert_eq!(c.units(53, 50), 9);
         assert_eq!(c.units(52, 52), 8);
@@ -234,10 +239,7 @@ mod tests {
 
     #[test]
     fn clearance_between_cells_is_interpolated_and_continuous() {
-        let mut m = GlobalMap::new(5.0, 5.0, 0.05, FusionRule::default());
-        make_obstacle(&mut m, 50, 50);
-        let mut c = ChamferMap::new(&m, 20);
-        c.update(&m);
+        let (m, c) = one_obstacle();
         let at = |x: f64, y: f64| c.clearance_at(&m, Vector2::new(x, y)).expect("on the map");
         // At a cell's centre, the cell's own distance.
         assert!((at(2.775, 2.525) - c.metres(55, 50, 0.05)).abs() < 1e-12);
