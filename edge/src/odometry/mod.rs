@@ -745,25 +745,36 @@ fn ms(a: Instant, b: Instant) -> f64 {
 /// 5 ms at 200 Hz; the frame's time falls anywhere in between), so the last
 /// rate is held up to `t1`: stopping at the last sample would under-read
 /// every turn by up to a sixth of the frame interval (measured in the closed
-/// loop: gyro 0.75-0.8x the true rotation per frame). The next call starts
-/// at `t1`, so no interval is counted twice.
+/// loop: gyro 0.75-0.8x the true rotation per frame). The hold is a guess,
+/// and the next call takes it back: the orientation at `t0` is read the way
+/// the call that ended at `t0` read it (its newest rate held from that
+/// sample to `t0`), and the rotation runs from there on the samples that
+/// have come since. So a guess is never counted for good: where the rate
+/// changes within a hold (the head starts or stops a turn), holding and
+/// then going on from `t0` left up to 1.3 degrees per frame uncorrected
+/// (measured on the office's Open-plan office -> Elevator, seed 1: the
+/// heading drifted 8 degrees a second on frames the odometry lost, 22
+/// degrees in all, and the system said Arrived 3.2 m from the goal).
 pub fn integrate_gyro(samples: &[(f64, Vector3<f64>)], t0: f64, t1: f64) -> Option<Rotation3<f64>> {
     let start = samples.partition_point(|s| s.0 <= t0);
+    // Integrated from the newest sample at or before t0 (or from t0 if
+    // there is none): its rate held to t0 is what the last call read.
+    let (mut t, held_at_t0) = match start.checked_sub(1).map(|i| samples[i]) {
+        Some((ta, rate)) if t0 - ta <= MAX_GYRO_HOLD_S => (ta, Rotation3::new(rate * (t0 - ta))),
+        _ => (t0, Rotation3::identity()),
+    };
     let mut prev_from_cur = Rotation3::identity();
-    let mut t = t0;
     // The newest sample read: (time, rate); before the interval if none in it.
     let mut newest = start.checked_sub(1).map(|i| samples[i]);
-    for s in &samples[start..] {
-        let end = s.0.min(t1);
-        if end > t {
-            // Body rates: orientation prev_from_cur grows by exp(w dt).
-            prev_from_cur *= Rotation3::new(s.1 * (end - t));
-            t = end;
-            newest = Some(*s);
+    // Only samples up to t1: the orientation at t1 must be read the same
+    // way by this call and by the next one (which takes its hold back).
+    for s in samples[start..].iter().take_while(|s| s.0 <= t1) {
+        if s.0 > t {
+            // Body rates: orientation grows by exp(w dt).
+            prev_from_cur *= Rotation3::new(s.1 * (s.0 - t));
+            t = s.0;
         }
-        if s.0 >= t1 {
-            break;
-        }
+        newest = Some(*s);
     }
     let (newest_t, rate) = newest?;
     if t < t1 {
@@ -773,7 +784,7 @@ pub fn integrate_gyro(samples: &[(f64, Vector3<f64>)], t0: f64, t1: f64) -> Opti
         }
         prev_from_cur *= Rotation3::new(rate * (t1 - t));
     }
-    Some(prev_from_cur.inverse())
+    Some((held_at_t0.inverse() * prev_from_cur).inverse())
 }
 
 /// How long the newest gyroscope rate may be held to the frame's time, s
@@ -1028,6 +1039,41 @@ mod tests {
             total += r.angle().to_degrees();
         }
         assert!((total - 24.0 * 3.0).abs() < 1e-6);
+        // A turn that starts between a frame's newest sample and the frame
+        // (here 2.5 ms before frame 3, at 250 deg/s about y): the hold at
+        // that frame misses it, and the next frame takes the miss back, so
+        // the frames' rotations add up to the turn.
+        let turn_start: f64 = 3.0 / 30.0 - 0.0025;
+        let fast = Vector3::new(0.0, 250f64.to_radians(), 0.0);
+        let samples: Vec<(f64, Vector3<f64>)> = (0..200)
+            .map(|i| i as f64 * 0.005 + 0.0025)
+            .map(|t: f64| {
+                // The rate over the sample interval ending at t.
+                let turning = (t - turn_start.max(t - 0.005)).max(0.0) / 0.005;
+                (t, fast * turning)
+            })
+            .collect();
+        let mut turned = Rotation3::identity();
+        for f in 1..10 {
+            let (t0, t1) = ((f - 1) as f64 / 30.0, f as f64 / 30.0);
+            let r = integrate_gyro(&samples, t0, t1).expect("samples cover the frames");
+            turned = r * turned;
+        }
+        // The true turn by the last frame's newest sample, plus the hold of
+        // its rate from there to the frame.
+        let last_t = samples
+            .iter()
+            .rev()
+            .find(|s| s.0 <= 9.0 / 30.0)
+            .expect("a sample")
+            .0;
+        let expected = 250.0 * (9.0 / 30.0 - turn_start);
+        assert!(last_t > turn_start);
+        let got = turned.angle().to_degrees();
+        assert!(
+            (got - expected).abs() < 1e-6,
+            "{got} deg, expected {expected}"
+        );
         // A gyroscope that stopped reporting is no prior.
         assert!(integrate_gyro(&samples, 1.5, 1.5 + 1.0 / 30.0).is_none());
         assert!(integrate_gyro(&[], 0.0, 0.1).is_none());
