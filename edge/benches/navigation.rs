@@ -101,7 +101,7 @@ fn mapping(c: &mut Criterion) {
         b.iter(|| {
             let i = next();
             let r = w.poses[i].rotation.to_rotation_matrix();
-            black_box(walls.turn(&mut normals, black_box(&w.depths[i]), scale, &r, 0.0))
+            black_box(walls.turn(&mut normals, black_box(&w.depths[i]), scale, &r, 0.0, false))
         })
     });
     c.bench_function("traversability_office_frame", |b| {

@@ -118,11 +118,25 @@ pub struct HeadingFromWalls {
     /// sweeps, about 140 deg/s at their fastest); walking sways the head by
     /// up to about 16 deg/s.
     pub max_head_rate_rps: f64,
+    /// While the heading is unsure (after frames the odometry lost: the
+    /// heading was then the gyroscope's, and coming back, the odometry's
+    /// from the few features of a wall at arm's length), offsets up to this
+    /// are taken, rad. Measured reason: on the course (Exit door ->
+    /// Entrance, seed 1) the heading came out of 5 s of lost and degraded
+    /// frames 6 degrees off, beyond `limit_rad`, and stayed so: the pose
+    /// was 1.8 m off at the end, and the user stood at the wall a metre
+    /// from Door 1 with "no path" until the time limit.
+    pub unsure_limit_rad: f64,
+    /// The heading is sure again once the walls show it within this of
+    /// the axes, rad.
+    pub settled_rad: f64,
 }
 
 impl Default for HeadingFromWalls {
     fn default() -> Self {
         HeadingFromWalls {
+            unsure_limit_rad: 15f64.to_radians(),
+            settled_rad: 1f64.to_radians(),
             limit_rad: 5f64.to_radians(),
             gain: 0.02,
             max_head_rate_rps: 20f64.to_radians(),
@@ -134,8 +148,9 @@ impl HeadingFromWalls {
     /// The turn to give an estimated heading (rad, counter-clockwise) whose
     /// rotation is `building_from_camera`, from the walls in this depth
     /// frame (`normals`: a lattice of every [`WALL_STEP_PX`]-th pixel), with
-    /// the head turning at `head_rate_rps`; None when they say nothing or the
-    /// head turns too fast.
+    /// the head turning at `head_rate_rps`, the heading `unsure` or not
+    /// (offsets up to `unsure_limit_rad` or `limit_rad` taken); None when
+    /// they say nothing or the head turns too fast.
     pub fn turn(
         &self,
         normals: &mut GridNormals,
@@ -143,13 +158,25 @@ impl HeadingFromWalls {
         depth_scale: f64,
         building_from_camera: &Rotation3<f64>,
         head_rate_rps: f64,
+        unsure: bool,
     ) -> Option<f64> {
         if head_rate_rps.abs() > self.max_head_rate_rps {
             return None;
         }
+        let limit = if unsure {
+            self.unsure_limit_rad
+        } else {
+            self.limit_rad
+        };
         wall_votes(normals, depth, depth_scale, building_from_camera)
-            .offset(self.limit_rad)
+            .offset(limit)
             .map(|offset| -self.gain * offset)
+    }
+
+    /// Whether a `turn` this frame gave shows the heading within
+    /// `settled_rad` of the axes.
+    pub fn settles(&self, turn: f64) -> bool {
+        turn.abs() <= self.gain * self.settled_rad
     }
 }
 
@@ -221,6 +248,16 @@ mod tests {
         Renderer::render_once(level, k, pose, &settings).depth
     }
 
+    /// A walking user's camera in the test room, facing `yaw` (rad).
+    fn walking_camera(yaw: f64) -> nalgebra::Isometry3<f64> {
+        world_from_camera(
+            Vector3::new(13.5, 11.5, 1.6),
+            yaw,
+            15f64.to_radians(),
+            1f64.to_radians(),
+        )
+    }
+
     /// Walking with a heading 3 degrees off, the correction turns it back
     /// toward the truth, frame after frame, to within 0.2 degrees; in a
     /// room whose walls are 20 degrees off the axes nothing is turned, nor
@@ -229,14 +266,7 @@ mod tests {
     fn a_drifted_heading_is_turned_back_onto_the_walls() {
         let k = Intrinsics::simulated_fr1();
         let truth_yaw = 30f64.to_radians();
-        let pose = |yaw: f64| {
-            world_from_camera(
-                Vector3::new(13.5, 11.5, 1.6),
-                yaw,
-                15f64.to_radians(),
-                1f64.to_radians(),
-            )
-        };
+        let pose = walking_camera;
         let level = room(0.0);
         let depth = depth_at(&level, &pose(truth_yaw));
         let correction = HeadingFromWalls::default();
@@ -245,7 +275,7 @@ mod tests {
         for _ in 0..200 {
             let rotation = pose(yaw).rotation.to_rotation_matrix();
             let turn = correction
-                .turn(&mut normals, &depth, 5000.0, &rotation, 0.0)
+                .turn(&mut normals, &depth, 5000.0, &rotation, 0.0, false)
                 .expect("walls in view");
             yaw += turn;
         }
@@ -262,7 +292,7 @@ mod tests {
             votes.count()
         );
         assert_eq!(
-            correction.turn(&mut normals, &depth, 5000.0, &rotation, 0.0),
+            correction.turn(&mut normals, &depth, 5000.0, &rotation, 0.0, false),
             None
         );
         // Nor while the head turns fast, whatever the walls say.
@@ -272,11 +302,56 @@ mod tests {
             .to_rotation_matrix();
         assert!(
             correction
-                .turn(&mut normals, &depth, 5000.0, &rotation, 0.0)
+                .turn(&mut normals, &depth, 5000.0, &rotation, 0.0, false)
                 .is_some()
         );
         assert_eq!(
-            correction.turn(&mut normals, &depth, 5000.0, &rotation, 1.0),
+            correction.turn(&mut normals, &depth, 5000.0, &rotation, 1.0, false),
+            None
+        );
+    }
+    #[test]
+    fn an_unsure_heading_is_turned_back_from_further_off_until_it_settles() {
+        let k = Intrinsics::simulated_fr1();
+        let truth_yaw = 30f64.to_radians();
+        let pose = walking_camera;
+        let depth = depth_at(&room(0.0), &pose(truth_yaw));
+        let correction = HeadingFromWalls::default();
+        let mut normals = GridNormals::new(WALL_STEP_PX, &k);
+        // 8 degrees off, as lost frames can leave it: sure, nothing is taken
+        // (the walls might not run along the axes); unsure, it is turned
+        // back, and the heading settles on the way.
+        let mut yaw = truth_yaw + 8f64.to_radians();
+        let rotation = |yaw: f64| pose(yaw).rotation.to_rotation_matrix();
+        assert_eq!(
+            correction.turn(&mut normals, &depth, 5000.0, &rotation(yaw), 0.0, false),
+            None
+        );
+        let mut settled_at = None;
+        for i in 0..200 {
+            let turn = correction
+                .turn(&mut normals, &depth, 5000.0, &rotation(yaw), 0.0, true)
+                .expect("walls in view");
+            if correction.settles(turn) {
+                settled_at.get_or_insert((i, wrap_angle(yaw - truth_yaw).to_degrees()));
+            }
+            yaw += turn;
+        }
+        let error = wrap_angle(yaw - truth_yaw).to_degrees();
+        assert!(error.abs() < 0.2, "{error:.2} deg left of 8");
+        let (_, off) = settled_at.expect("settled");
+        assert!(off.abs() < 1.5, "settled {off:.2} deg off");
+        // A room 20 degrees off the axes is not snapped even then.
+        let skewed = depth_at(&room(20.0), &pose(truth_yaw));
+        assert_eq!(
+            correction.turn(
+                &mut normals,
+                &skewed,
+                5000.0,
+                &rotation(truth_yaw),
+                0.0,
+                true
+            ),
             None
         );
     }

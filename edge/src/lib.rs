@@ -9,7 +9,9 @@
 //! - [`camera`]: pinhole intrinsics and the glasses mount (camera frame x
 //!   right, y down, z forward).
 //! - [`vision`]: grey pyramids, FAST corners, patch descriptors.
-//! - [`initialisation`]: first pose from the floor plane, gravity and north.
+//! - [`initialisation`]: first pose from the floor plane, gravity and north;
+//!   [`gravity_levelling`]: the accelerometer keeps the estimate's tilt on
+//!   gravity after that.
 //! - [`odometry`]: FOVIS-style visual odometry with tracking health.
 //! - [`replay`]: a recorded sequence through the odometry.
 //! - [`sim`]: the building simulator that stands in for the camera, the IMU
@@ -29,6 +31,7 @@ pub mod building_axes;
 pub mod camera;
 pub mod cli;
 pub mod evaluation;
+pub mod gravity_levelling;
 pub mod guidance;
 pub mod initialisation;
 pub mod live;

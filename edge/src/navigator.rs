@@ -10,9 +10,14 @@
 //! The building keeps the odometry from drifting where it can be seen: the
 //! floor the voxel grid finds levels the estimate (tilt and height,
 //! [`floor_levelling`]), and the walls in view keep its heading on the
-//! building's axes ([`crate::building_axes`]). Both act a fraction per
-//! frame, on tracked frames of the odometry's own estimate (never on a
-//! `pose_override`).
+//! building's axes ([`crate::building_axes`]; from further off while the
+//! heading is unsure, after lost frames). Both act a fraction per frame, on
+//! tracked frames of the odometry's own estimate (never on a
+//! `pose_override`). The accelerometer keeps its tilt on gravity on every
+//! frame, lost ones too ([`crate::gravity_levelling`]).
+//!
+//! A touch (Straight that goes nowhere) goes into the map ahead of the
+//! body; "no path" for a while takes the nearest such touch back, once.
 //!
 //! Frames: poses are `world_from_camera` in the building frame; the user's
 //! position is the camera's floor point; cues steer the body, whose heading
@@ -29,6 +34,7 @@ use wayfinder_api::{Cue, FusionRule};
 use crate::body_heading::BodyHeading;
 use crate::building_axes::{HeadingFromWalls, WALL_STEP_PX};
 use crate::camera::Intrinsics;
+use crate::gravity_levelling::{GravityConfig, GravityLevelling};
 use crate::guidance::{CueConfig, CueGenerator, StopReason, rotation_to};
 use crate::initialisation::GridNormals;
 use crate::mapping::chamfer::ChamferMap;
@@ -87,6 +93,9 @@ pub struct NavigatorConfig {
     /// then drifted to 10-15 cm off, and 12 % of the free cells were
     /// marked occupied.
     pub floor_levelling_gain: Option<f64>,
+    /// Keep the odometry's tilt on the accelerometer's gravity
+    /// ([`crate::gravity_levelling`]), or `None`.
+    pub gravity_levelling: Option<GravityConfig>,
     /// For a new destination, Stop & Scan this long before the first step,
     /// s (2: one sweep of the simulated walker's head, 45 degrees each
     /// way). Measured reason: 11 of the course's 17 collisions (seed 1, 20
@@ -142,6 +151,7 @@ impl Default for NavigatorConfig {
             plan_work_per_frame: None,
             heading_from_walls: Some(HeadingFromWalls::default()),
             floor_levelling_gain: Some(0.05),
+            gravity_levelling: Some(GravityConfig::default()),
             start_scan_s: 2.0,
             motion_check: true,
             hold_refusals: false,
@@ -162,6 +172,9 @@ pub struct NavFrame<'a> {
     pub depth_scale: f64,
     /// Gyroscope rotation since the previous frame (camera frame).
     pub gyro_cur_from_prev: Option<Rotation3<f64>>,
+    /// The accelerometer's mean reading (specific force: at rest, gravity
+    /// pointing up) since the previous frame, camera frame, m/s^2.
+    pub accel_mps2: Option<Vector3<f64>>,
     /// A pose that replaces the odometry's output (`--pose truth`).
     pub pose_override: Option<Isometry3<f64>>,
 }
@@ -275,6 +288,13 @@ pub struct Navigator {
     /// A stall to put in the map at the next mapping: where the body stood
     /// and faced.
     bump: Option<(Vector2<f64>, f64)>,
+    /// The bumps put in the map, oldest first (at most [`MAX_BUMPS`]).
+    bumps: Vec<Bump>,
+    /// A bump to take back at the next mapping: where the body stood and
+    /// faced.
+    retract: Option<(Vector2<f64>, f64)>,
+    /// Since when the plan has found no path, s.
+    no_path_since: Option<f64>,
     /// The previous frame's time, s, and pose: how fast the head turns.
     last_estimate: Option<(f64, Isometry3<f64>)>,
     /// The first scan for a new destination: `Some(None)` until it starts,
@@ -283,6 +303,11 @@ pub struct Navigator {
     /// Inside the blocked band, the clearance the motion check holds the
     /// user to, m ([`Navigator::note_band_reference`]).
     band_reference_m: Option<f64>,
+    /// The accelerometer's up, against the estimate's.
+    gravity: Option<GravityLevelling>,
+    /// Whether the heading is unsure since frames were lost, until the
+    /// walls show it back on the axes ([`HeadingFromWalls::unsure_limit_rad`]).
+    heading_unsure: bool,
 }
 
 impl Navigator {
@@ -323,9 +348,14 @@ impl Navigator {
             alert_until_s: f64::NEG_INFINITY,
             straight_since: None,
             bump: None,
+            bumps: Vec::with_capacity(MAX_BUMPS),
+            retract: None,
+            no_path_since: None,
             last_estimate: None,
             start_scan: None,
             band_reference_m: None,
+            gravity: config.gravity_levelling.map(GravityLevelling::new),
+            heading_unsure: false,
         }
     }
 
@@ -396,10 +426,20 @@ impl Navigator {
             frame.depth_scale,
             frame.gyro_cur_from_prev,
         );
-        let (pose, tracking) = match frame.pose_override {
+        let (mut pose, tracking) = match frame.pose_override {
             Some(p) => (p, TrackingState::Ok),
             None => (vo.world_from_camera, vo.health.state),
         };
+        self.heading_unsure |= tracking == TrackingState::Lost;
+        // The accelerometer keeps the estimate's tilt, lost frames too (a
+        // lost frame's rotation is the gyroscope's).
+        if let (Some(gravity), Some(accel), None) =
+            (self.gravity.as_mut(), frame.accel_mps2, frame.pose_override)
+            && let Some(c) = gravity.step(frame.t_s, &pose, accel, tracking != TrackingState::Lost)
+        {
+            self.correct_odometry(&c);
+            pose = self.odometry.pose();
+        }
         // The walls in view keep a tracked heading on the building's axes
         // (not while the head turns fast: see HeadingFromWalls).
         let head_rate_rps = match self.last_estimate {
@@ -413,18 +453,25 @@ impl Navigator {
             .heading_from_walls
             .filter(|_| frame.pose_override.is_none() && tracking == TrackingState::Ok)
             .and_then(|h| {
-                h.turn(
+                let turn = h.turn(
                     &mut self.wall_normals,
                     frame.depth,
                     frame.depth_scale,
                     &pose.rotation.to_rotation_matrix(),
                     head_rate_rps,
-                )
+                    self.heading_unsure,
+                )?;
+                self.heading_unsure &= !h.settles(turn);
+                Some(turn)
             });
         let pose = match turn {
             Some(yaw) => {
                 self.odometry.turn_heading(yaw);
-                self.odometry.pose()
+                let turned = self.odometry.pose();
+                if let Some(g) = self.gravity.as_mut() {
+                    g.corrected(&(turned * pose.inverse()));
+                }
+                turned
             }
             None => pose,
         };
@@ -469,8 +516,7 @@ impl Navigator {
                 frame.pose_override,
                 self.voxels.floor(),
             ) {
-                self.odometry
-                    .correct(&floor_levelling(&pose, [a, b, c], gain));
+                self.correct_odometry(&floor_levelling(&pose, [a, b, c], gain));
             }
         }
         let t2 = Instant::now();
@@ -486,6 +532,10 @@ impl Navigator {
             self.gtm.update(&self.ltm, footprint);
             if let Some((at, facing)) = self.bump.take() {
                 self.gtm.bump(at, facing, self.config.body_radius_m);
+                self.note_bump(at, facing);
+            }
+            if let Some((at, facing)) = self.retract.take() {
+                self.gtm.retract_bump(at, facing, self.config.body_radius_m);
             }
         }
         let t4 = Instant::now();
@@ -524,6 +574,7 @@ impl Navigator {
         }
         let stop = stop.or(refused.then_some(StopReason::ObstacleAhead));
         let stop = stop.or_else(|| self.stalled(frame.t_s, position, heading, out.cue));
+        self.retract_on_no_path(frame.t_s, position, stop);
         if let Some(reason) = stop {
             out.stop = Some(reason);
             out.cue = self.cues.stop(frame.t_s);
@@ -533,6 +584,15 @@ impl Navigator {
         out.times.mapping_planning_cue_ms = ms(t1, t7);
         out.times.total_ms = ms(t0, t7);
         out
+    }
+
+    /// Moves the odometry's estimate by `correction` (building frame) and
+    /// tells the gravity filter, whose means are in the estimate's frame.
+    fn correct_odometry(&mut self, correction: &Isometry3<f64>) {
+        self.odometry.correct(correction);
+        if let Some(g) = self.gravity.as_mut() {
+            g.corrected(correction);
+        }
     }
 
     /// D* Lite from the user's cell; `Some(reason)` when there is no plan.
@@ -858,6 +918,55 @@ impl Navigator {
         Some(StopReason::ObstacleAhead)
     }
 
+    /// Remembers a bump put in the map at `at`, facing `facing`. One where
+    /// a bump was taken back before may not be taken back again: the body
+    /// stood against something there twice.
+    fn note_bump(&mut self, at: Vector2<f64>, facing: f64) {
+        let retractable = !self
+            .bumps
+            .iter()
+            .any(|b| b.retracted && (b.at - at).norm() <= SAME_BUMP_M);
+        if self.bumps.len() == MAX_BUMPS {
+            self.bumps.remove(0);
+        }
+        self.bumps.push(Bump {
+            at,
+            facing,
+            retractable,
+            retracted: false,
+        });
+    }
+
+    /// After [`NO_PATH_RETRACT_S`] of "no path", takes back (at the next
+    /// mapping) the nearest bump within [`RETRACT_RADIUS_M`] of the user
+    /// that may be: a touch is put in the map ahead of the body, but the
+    /// body may have touched beside it, and then the bump can shut the way
+    /// on. Measured reason: on the course (Exit door -> Water fountain,
+    /// seed 1) the body's side met the end of the wall stub beside Door 2;
+    /// the bump south of the user shut the 0.85 m passage there, and the
+    /// user stood with "no path" for 75 s, until the time limit.
+    fn retract_on_no_path(&mut self, t_s: f64, position: Vector2<f64>, stop: Option<StopReason>) {
+        if stop != Some(StopReason::NoPath) {
+            self.no_path_since = None;
+            return;
+        }
+        let since = *self.no_path_since.get_or_insert(t_s);
+        if t_s - since < NO_PATH_RETRACT_S || self.retract.is_some() {
+            return;
+        }
+        let distance = |b: &Bump| (b.at - position).norm();
+        let nearest = self
+            .bumps
+            .iter_mut()
+            .filter(|b| b.retractable && !b.retracted && distance(b) <= RETRACT_RADIUS_M)
+            .min_by(|a, b| distance(a).total_cmp(&distance(b)));
+        if let Some(b) = nearest {
+            b.retracted = true;
+            self.retract = Some((b.at, b.facing));
+            self.no_path_since = None;
+        }
+    }
+
     /// The centre of the path cell `along_m` metres along the path (its end
     /// if shorter).
     fn path_direction_point(&self, along_m: f64) -> Option<Vector2<f64>> {
@@ -866,6 +975,33 @@ impl Navigator {
         (k > 0).then(|| self.gtm.centre(self.path[k]))
     }
 }
+
+/// A touch put in the map ([`GlobalMap::bump`]).
+#[derive(Debug, Clone, Copy)]
+struct Bump {
+    /// Where the body stood, building frame, m.
+    at: Vector2<f64>,
+    /// Where it faced, rad.
+    facing: f64,
+    /// Whether "no path" may take it back.
+    retractable: bool,
+    /// Whether it was taken back.
+    retracted: bool,
+}
+
+/// Bumps remembered, at most (the oldest is forgotten).
+pub const MAX_BUMPS: usize = 16;
+
+/// "No path" this long takes a bump back, s (one and a half of the
+/// walker's head sweeps: long enough for the camera to have cleared what
+/// it can see).
+pub const NO_PATH_RETRACT_S: f64 = 3.0;
+
+/// Bumps this near the user may be taken back, m.
+pub const RETRACT_RADIUS_M: f64 = 2.0;
+
+/// A bump this near one taken back is the same touch again, m.
+pub const SAME_BUMP_M: f64 = 0.3;
 
 /// How much nearer an obstacle a cue's predicted motion may bring the
 /// body's centre than the motion check's reference (the blocked band's
@@ -969,6 +1105,7 @@ mod tests {
             depth,
             depth_scale: 5000.0,
             gyro_cur_from_prev: None,
+            accel_mps2: None,
             pose_override: Some(pose),
         }
     }
@@ -1053,6 +1190,7 @@ mod tests {
                         depth: &frame.depth,
                         depth_scale: 5000.0,
                         gyro_cur_from_prev: None,
+                        accel_mps2: None,
                         pose_override: None,
                     })
                     .pose;
@@ -1106,6 +1244,7 @@ mod tests {
             depth: &depth,
             depth_scale: 5000.0,
             gyro_cur_from_prev: None,
+            accel_mps2: None,
             pose_override: None,
         };
         // A blank image has no features: tracking is lost, and says so.
@@ -1143,6 +1282,7 @@ mod tests {
                 depth: &depth,
                 depth_scale: 5000.0,
                 gyro_cur_from_prev: None,
+                accel_mps2: None,
                 pose_override: Some(pose),
             })
         };
@@ -1643,6 +1783,59 @@ mod tests {
     }
 
     #[test]
+    fn a_touch_that_shuts_the_only_way_on_is_taken_back_once() {
+        // A wall across the whole level at x = 5.6 m, with a 0.8 m gap on
+        // the walking line (y 4.6-5.4): the only way to the goal. The user
+        // stands against something unseen (never moves): the touch goes
+        // into the map 0.3 m ahead, and its inflation shuts the gap.
+        let wall: Vec<Vector2<f64>> = (0..200)
+            .map(|k| Vector2::new(5.6, 0.025 + 0.05 * k as f64))
+            .filter(|p| (p.y - 5.0).abs() > 0.4)
+            .collect();
+        let (mut nav, rgb, depth, pose) = on_known_floor(&wall);
+        nav.set_goal(Vector2::new(15.0, 5.0));
+        let frames: Vec<_> = (0..900)
+            .map(|f| {
+                let out = nav.step(&posed(f as f64 / 30.0, &rgb, &depth, pose));
+                (out.cue, out.stop)
+            })
+            .collect();
+        let no_path = |f: &(Cue, Option<StopReason>)| f.1 == Some(StopReason::NoPath);
+        let first = frames
+            .iter()
+            .position(no_path)
+            .expect("the touch shuts the gap");
+        assert_eq!(frames[0].0, Cue::Straight, "the gap is open at first");
+        // After NO_PATH_RETRACT_S of "no path", the touch is taken back and
+        // the plan leads through the gap again (Straight, into the same
+        // touch: the user still stands against it).
+        let back = first
+            + frames[first..]
+                .iter()
+                .position(|f| !no_path(f))
+                .expect("taken back");
+        let waited = (back - first) as f64 / 30.0;
+        assert!(
+            (NO_PATH_RETRACT_S..NO_PATH_RETRACT_S + 0.2).contains(&waited),
+            "{waited:.2} s"
+        );
+        assert!(frames[back..].iter().any(|f| f.0 == Cue::Straight));
+        // The second touch there is the same one: never taken back, "no
+        // path" until the end (over twice the wait).
+        let second = back
+            + frames[back..]
+                .iter()
+                .position(no_path)
+                .expect("the second touch shuts the gap");
+        assert!(
+            frames[second..].iter().all(no_path),
+            "{:?}",
+            &frames[second..]
+        );
+        assert!(frames.len() - second > 2 * (NO_PATH_RETRACT_S * 30.0) as usize);
+    }
+
+    #[test]
     fn a_stall_beside_a_mapped_wall_is_not_mapped_again() {
         // A wall mapped 0.28 m to the user's left (beside the walking line,
         // outside the proximity alert's corridor) puts the user's own cell
@@ -1671,6 +1864,7 @@ mod tests {
             depth: &depth,
             depth_scale: 5000.0,
             gyro_cur_from_prev: None,
+            accel_mps2: None,
             pose_override: Some(pose),
         });
         assert_eq!((out.cue, out.stop), (Cue::Arrived, None));
@@ -1700,6 +1894,7 @@ mod tests {
             depth: &depth,
             depth_scale: 5000.0,
             gyro_cur_from_prev: None,
+            accel_mps2: None,
             pose_override: Some(pose),
         };
         let out = nav.step(&frame(0.0, pose));

@@ -1,14 +1,15 @@
 //! Replays a recorded RGB-D sequence (a TUM folder, real or simulated)
 //! through the odometry ([`odometry`]: poses, health and timings) or the
 //! whole navigator ([`navigate`], as `replay` and the live `tum:` source
-//! do): decodes each frame, integrates the gyroscope between frames when
-//! the folder has one, and steps. PNG decoding is I/O and is not timed.
+//! do): decodes each frame, integrates the gyroscope and averages the
+//! accelerometer between frames when the folder has them, and steps. PNG decoding is I/O and is not timed.
 
 use std::ops::ControlFlow;
 
 use anyhow::{Context, Result, bail};
 
 use crate::camera::Intrinsics;
+use crate::gravity_levelling::mean_between;
 use crate::navigator::{NavFrame, NavOutput, Navigator};
 use crate::odometry::{OdometryOutput, TrackingState, VisualOdometry, integrate_gyro};
 use crate::tum::{FramePair, Sequence, StampedPose};
@@ -134,6 +135,7 @@ pub fn navigate(
         let (rgb, depth) =
             load_rgbd(seq, pair, k).with_context(|| format!("frame at {:.3} s", pair.rgb_t_s))?;
         let gyro = prev_t.and_then(|t| integrate_gyro(&seq.gyroscope, t, pair.rgb_t_s));
+        let accel = prev_t.and_then(|t| mean_between(&seq.accelerometer, t, pair.rgb_t_s));
         prev_t = Some(pair.rgb_t_s);
         let t = pair.rgb_t_s - t0;
         let out = nav.step(&NavFrame {
@@ -142,6 +144,7 @@ pub fn navigate(
             depth: &depth,
             depth_scale,
             gyro_cur_from_prev: gyro,
+            accel_mps2: accel,
             pose_override: None,
         });
         if each(t, &out, nav).is_break() {

@@ -409,6 +409,7 @@ fn navigation_pipeline_allocates_nothing_per_frame_after_warm_up() {
             depth: &f.depth,
             depth_scale: 5000.0,
             gyro_cur_from_prev: None,
+            accel_mps2: None,
             pose_override: Some(pose),
         })
     };
@@ -467,6 +468,7 @@ fn the_live_loop_allocates_nothing_per_frame_after_warm_up() {
             depth: &f.depth,
             depth_scale: 5000.0,
             gyro_cur_from_prev: None,
+            accel_mps2: None,
             pose_override: Some(pose),
         });
         let felt = cues.deliver(t, out.cue);

@@ -397,22 +397,48 @@ impl GlobalMap {
     /// outweigh the touch.
     /// Part of the current update (after [`update`](GlobalMap::update)).
     pub fn bump(&mut self, centre: Vector2<f64>, heading_rad: f64, radius_m: f64) {
+        let hit = self.rule.hit;
+        self.touch(centre, heading_rad, radius_m, hit);
+    }
+
+    /// Takes a [`bump`](GlobalMap::bump) back: the same cells lose the hits
+    /// it gave them. A cell the bump did not drive into the upper clamp is
+    /// as it was before (seen as free floor: free again); one it did (an
+    /// unknown cell) is left about unknown, not free: the camera settles
+    /// it. Part of the current update.
+    pub fn retract_bump(&mut self, centre: Vector2<f64>, heading_rad: f64, radius_m: f64) {
+        let hit = self.rule.hit;
+        self.touch(centre, heading_rad, radius_m, -hit);
+    }
+
+    /// [`BUMP_HITS`] times `observation` on each cell of a bump's arc.
+    fn touch(
+        &mut self,
+        centre: Vector2<f64>,
+        heading_rad: f64,
+        radius_m: f64,
+        observation: LogOdds,
+    ) {
         let reach = radius_m + self.cell_m;
         let steps = (2.0 * BUMP_HALF_ANGLE * reach / (0.5 * self.cell_m)).ceil() as i64;
-        let mut last = None;
+        // The arc's points are half a cell apart: a cell is met on a few
+        // consecutive points, or again a few points later where the arc
+        // grazes a corner; each cell is marked once (a retraction must take
+        // back exactly what the bump gave).
+        let mut recent = [None; 4];
         for k in 0..=steps {
             let a = heading_rad - BUMP_HALF_ANGLE + 2.0 * BUMP_HALF_ANGLE * k as f64 / steps as f64;
             let p = centre + Vector2::new(a.cos(), a.sin()) * reach;
             let Some(cell) = self.cell_of(p) else {
                 continue;
             };
-            if last == Some(cell) {
+            if recent.contains(&Some(cell)) {
                 continue;
             }
-            last = Some(cell);
+            recent.rotate_right(1);
+            recent[0] = Some(cell);
             for _ in 0..BUMP_HITS {
-                let hit = self.rule.hit;
-                self.observe(cell.0, cell.1, hit);
+                self.observe(cell.0, cell.1, observation);
             }
         }
     }
@@ -461,6 +487,42 @@ mod tests {
             m.observe(ahead.0, ahead.1, miss);
         }
         assert!(!m.is_obstacle(ahead.0, ahead.1));
+    }
+
+    #[test]
+    fn a_retracted_bump_leaves_its_cells_unknown_and_reports_them() {
+        let mut m = GlobalMap::new(10.0, 10.0, 0.05, FusionRule::default());
+        let centre = Vector2::new(5.0, 5.0);
+        let ahead = m.cell_of(centre + Vector2::new(0.3, 0.0)).expect("inside");
+        // Seen as free floor to the lower clamp, then bumped facing +x.
+        for _ in 0..10 {
+            let miss = m.rule().miss;
+            m.observe(ahead.0, ahead.1, miss);
+        }
+        m.begin_update();
+        m.bump(centre, 0.0, 0.25);
+        let bumped: Vec<(usize, usize)> = m.changed().to_vec();
+        assert!(m.is_obstacle(ahead.0, ahead.1));
+        m.begin_update();
+        m.retract_bump(centre, 0.0, 0.25);
+        // The same cells, each reported once, none an obstacle now: the
+        // one seen as free floor before is free again, the others (unknown
+        // before) are unknown, not taken for free floor.
+        let mut retracted: Vec<(usize, usize)> = m.changed().to_vec();
+        let mut expected = bumped.clone();
+        retracted.sort();
+        expected.sort();
+        assert_eq!(retracted, expected);
+        assert!(bumped.len() >= 5, "{bumped:?}");
+        for &(i, j) in &bumped {
+            assert!(!m.is_obstacle(i, j), "({i}, {j})");
+            let before = if (i, j) == ahead {
+                CellState::Traversable
+            } else {
+                CellState::Unknown
+            };
+            assert_eq!(m.state(i, j), before, "({i}, {j})");
+        }
     }
 
     #[test]

@@ -27,6 +27,7 @@ use super::scene::LevelScene;
 use super::walker::{Walker, WalkerParams};
 use crate::angle::wrap_angle;
 use crate::camera::Intrinsics;
+use crate::gravity_levelling::mean_between;
 use crate::guidance::{CUE_TIMEOUT_S, StopReason, watchdog};
 use crate::initialisation::{InitConfig, InitInput, initialise, mean};
 use crate::navigator::{NavFrame, NavOutput, NavTimes, Navigator, NavigatorConfig, camera_heading};
@@ -453,6 +454,7 @@ pub fn simulate(
     let mut accel = Vec::new();
     let mut mag = Vec::new();
     let mut gyro: Vec<(f64, Vector3<f64>)> = Vec::with_capacity(4096);
+    let mut accel_log: Vec<(f64, Vector3<f64>)> = Vec::with_capacity(4096);
     let mut nav: Option<Navigator> = None;
     let mut frames = 0usize;
     let mut camera_frames = 0usize;
@@ -507,6 +509,7 @@ pub fn simulate(
             && let Some(s) = imu.push_pose(t, pose)
         {
             gyro.push((s.t_s, s.gyro_rps));
+            accel_log.push((s.t_s, s.accel_mps2));
             // Up and north come from the IMU at the frame's instant: over
             // the whole stand for the first attempt, then (the user
             // scanning for the floor between retries) over the last
@@ -618,6 +621,7 @@ pub fn simulate(
                 }
                 if let Some(n) = nav.as_mut().filter(|_| !skip) {
                     let gyro_rot = integrate_gyro(&gyro, last_processed_t, t);
+                    let accel_mean = mean_between(&accel_log, last_processed_t, t);
                     last_processed_t = t;
                     let out = n.step(&NavFrame {
                         t_s: t,
@@ -625,6 +629,7 @@ pub fn simulate(
                         depth: &frame.depth,
                         depth_scale,
                         gyro_cur_from_prev: gyro_rot,
+                        accel_mps2: accel_mean,
                         pose_override: (opts.pose == PoseSource::Truth).then_some(pose),
                     });
                     started_t.get_or_insert(t);
@@ -700,9 +705,11 @@ pub fn simulate(
                         share.exchange(t, n);
                     }
                 }
-                // Drop gyro samples older than the last frame.
+                // Drop IMU samples older than the last frame.
                 let keep = gyro.partition_point(|s| s.0 < t - 0.5);
                 gyro.drain(..keep);
+                let keep = accel_log.partition_point(|s| s.0 < t - 0.5);
+                accel_log.drain(..keep);
             }
             progress(walker.distance_m, shortest_m);
         }
