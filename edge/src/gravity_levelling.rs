@@ -87,11 +87,6 @@ impl GravityLevelling {
         }
     }
 
-    /// The settings.
-    pub fn config(&self) -> &GravityConfig {
-        &self.config
-    }
-
     /// Takes the frame at `t_s` with the odometry's estimate `pose` and the
     /// accelerometer's mean reading since the frame before (camera frame);
     /// `moving_known`: whether the estimate's position can be trusted for a

@@ -1053,10 +1053,15 @@ mod tests {
                 (t, fast * turning)
             })
             .collect();
+        // Each frame sees only the samples that have arrived by its time, as
+        // on the wearable (with the later ones too, reading the next
+        // sample's rate for the tail would hide a hold that is never taken
+        // back).
         let mut turned = Rotation3::identity();
         for f in 1..10 {
             let (t0, t1) = ((f - 1) as f64 / 30.0, f as f64 / 30.0);
-            let r = integrate_gyro(&samples, t0, t1).expect("samples cover the frames");
+            let arrived = samples.partition_point(|s| s.0 <= t1);
+            let r = integrate_gyro(&samples[..arrived], t0, t1).expect("samples cover the frames");
             turned = r * turned;
         }
         // The true turn by the last frame's newest sample, plus the hold of
