@@ -14,7 +14,7 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Vector2};
 use wayfinder_api::{FusionRule, samples};
-use wayfinder_edge::building_axes::{HeadingFromWalls, WALL_STEP_PX};
+use wayfinder_edge::building_axes::{HeadMotion, HeadingFromWalls, WALL_STEP_PX};
 use wayfinder_edge::camera::Intrinsics;
 use wayfinder_edge::guidance::{CueConfig, CueGenerator, rotation_to};
 use wayfinder_edge::initialisation::GridNormals;
@@ -101,7 +101,41 @@ fn mapping(c: &mut Criterion) {
         b.iter(|| {
             let i = next();
             let r = w.poses[i].rotation.to_rotation_matrix();
-            black_box(walls.turn(&mut normals, black_box(&w.depths[i]), scale, &r, 0.0, false))
+            let still = HeadMotion::STILL;
+            black_box(walls.turn(
+                &mut normals,
+                black_box(&w.depths[i]),
+                scale,
+                &r,
+                still,
+                false,
+            ))
+        })
+    });
+    // The same through a rolling shutter, the head turning at 60 deg/s:
+    // each lattice point is turned back to the middle row's instant.
+    c.bench_function("walls_heading_office_frame_rolling_shutter", |b| {
+        let walls = HeadingFromWalls::default();
+        let rolling = Intrinsics {
+            readout_s: wayfinder_edge::camera::CONSUMER_RGBD_READOUT_S,
+            ..k
+        };
+        let mut normals = GridNormals::new(WALL_STEP_PX, &rolling);
+        let head = HeadMotion {
+            rate_rps: 60f64.to_radians(),
+            omega_in_camera: nalgebra::Vector3::new(0.0, -60f64.to_radians(), 0.0),
+        };
+        b.iter(|| {
+            let i = next();
+            let r = w.poses[i].rotation.to_rotation_matrix();
+            black_box(walls.turn(
+                &mut normals,
+                black_box(&w.depths[i]),
+                scale,
+                &r,
+                head,
+                false,
+            ))
         })
     });
     c.bench_function("traversability_office_frame", |b| {

@@ -18,7 +18,7 @@
 //! Frames: camera x right, y down, z forward; building x east, y north, z
 //! up. Angles in radians, counter-clockwise about +z.
 
-use nalgebra::{Rotation3, Vector3};
+use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 
 use crate::initialisation::GridNormals;
 
@@ -84,21 +84,66 @@ impl AxisVotes {
 /// (units of `1 / depth_scale` m, 0 = none), with the camera turned into
 /// the building frame by `building_from_camera`; `normals` is a lattice of
 /// every [`WALL_STEP_PX`]-th pixel. Allocates nothing.
+///
+/// A rolling shutter's shear is undone: the camera turning at
+/// `omega_in_camera` (its own frame, rad/s) turns each row's view by the
+/// turn over the row's exposure after the middle row (the frame's pose),
+/// and each point is turned back before the normals are taken
+/// ([`GridNormals::for_each_deskewed`]). Nothing to undo for a global
+/// shutter.
 pub fn wall_votes(
     normals: &mut GridNormals,
     depth: &[u16],
     depth_scale: f64,
     building_from_camera: &Rotation3<f64>,
+    omega_in_camera: &Vector3<f64>,
 ) -> AxisVotes {
     let sin_tol = WALL_VERTICAL_TOLERANCE_RAD.sin();
     let mut votes = AxisVotes::default();
-    normals.for_each(depth, depth_scale, |p, n| {
+    normals.for_each_deskewed(depth, depth_scale, omega_in_camera, |p, n| {
         let w: Vector3<f64> = building_from_camera * n;
         if w.z.abs() < sin_tol && p.norm() < WALL_RANGE_M {
             votes.add(w.y.atan2(w.x));
         }
     });
     votes
+}
+
+/// The head's motion over a frame, as the walls' correction needs it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadMotion {
+    /// Angular speed, rad/s (infinite when unknown).
+    pub rate_rps: f64,
+    /// Angular velocity in the camera's own frame, rad/s.
+    pub omega_in_camera: Vector3<f64>,
+}
+
+impl HeadMotion {
+    /// A head at rest.
+    pub const STILL: HeadMotion = HeadMotion {
+        rate_rps: 0.0,
+        omega_in_camera: Vector3::new(0.0, 0.0, 0.0),
+    };
+
+    /// Unknown motion (no earlier pose): no correction is made.
+    pub const UNKNOWN: HeadMotion = HeadMotion {
+        rate_rps: f64::INFINITY,
+        omega_in_camera: Vector3::new(0.0, 0.0, 0.0),
+    };
+
+    /// The motion from orientation `from` to `to` (building from camera)
+    /// over `dt_s` seconds; [`HeadMotion::UNKNOWN`] unless time passed.
+    pub fn between(from: &UnitQuaternion<f64>, to: &UnitQuaternion<f64>, dt_s: f64) -> HeadMotion {
+        if !(dt_s > 0.0 && dt_s.is_finite()) {
+            return HeadMotion::UNKNOWN;
+        }
+        // In the camera's frame: to = from * exp(omega dt).
+        let omega_in_camera = (from.inverse() * to).scaled_axis() / dt_s;
+        HeadMotion {
+            rate_rps: omega_in_camera.norm(),
+            omega_in_camera,
+        }
+    }
 }
 
 /// Settings of the heading correction while walking.
@@ -112,11 +157,20 @@ pub struct HeadingFromWalls {
     /// the normals' noise, which is the view's and so lasts as long as the
     /// view (one frame's offset is off by 0.3 degrees, standard deviation).
     pub gain: f64,
-    /// No correction while the head turns faster than this, rad/s: the
-    /// rolling shutter shears a turning view, and the sheared walls' normals
-    /// are off by a degree or more (measured on the course's Stop & Scan
-    /// sweeps, about 140 deg/s at their fastest); walking sways the head by
-    /// up to about 16 deg/s.
+    /// No correction while the head turns faster than this, rad/s (the
+    /// Stop & Scan sweeps reach 150 deg/s, turns 60, walking sways the
+    /// head by up to 16). A rolling shutter's shear is undone
+    /// ([`wall_votes`]; 0.45 degrees of bearing at 150 deg/s, measured on
+    /// an exactly sheared render); what is left is motion blur, which the
+    /// simulator does not render, hence a limit at all.
+    ///
+    /// Measured reason (the closed loop's camera has a global shutter):
+    /// at 20 deg/s, a start beside a wall (office, Open-plan office ->
+    /// Restroom, seed 1) came out of its lost frames 9 degrees off and
+    /// stayed so for 8 s while the user turned (60 deg/s) and scanned: the
+    /// walls were taken on 2 frames of 240. Walking on, the position ended
+    /// 0.36 m off and the user walked into a bin on Straight for 67
+    /// frames; at 90 deg/s, 0.06 m off at worst and none.
     pub max_head_rate_rps: f64,
     /// While the heading is unsure (after frames the odometry lost: the
     /// heading was then the gyroscope's, and coming back, the odometry's
@@ -139,7 +193,7 @@ impl Default for HeadingFromWalls {
             settled_rad: 1f64.to_radians(),
             limit_rad: 5f64.to_radians(),
             gain: 0.02,
-            max_head_rate_rps: 20f64.to_radians(),
+            max_head_rate_rps: 90f64.to_radians(),
         }
     }
 }
@@ -148,19 +202,19 @@ impl HeadingFromWalls {
     /// The turn to give an estimated heading (rad, counter-clockwise) whose
     /// rotation is `building_from_camera`, from the walls in this depth
     /// frame (`normals`: a lattice of every [`WALL_STEP_PX`]-th pixel), with
-    /// the head turning at `head_rate_rps`, the heading `unsure` or not
-    /// (offsets up to `unsure_limit_rad` or `limit_rad` taken); None when
-    /// they say nothing or the head turns too fast.
+    /// the head moving as `head`, the heading `unsure` or not (offsets up
+    /// to `unsure_limit_rad` or `limit_rad` taken); None when they say
+    /// nothing or the head turns too fast.
     pub fn turn(
         &self,
         normals: &mut GridNormals,
         depth: &[u16],
         depth_scale: f64,
         building_from_camera: &Rotation3<f64>,
-        head_rate_rps: f64,
+        head: HeadMotion,
         unsure: bool,
     ) -> Option<f64> {
-        if head_rate_rps.abs() > self.max_head_rate_rps {
+        if head.rate_rps.abs() > self.max_head_rate_rps || head.rate_rps.is_nan() {
             return None;
         }
         let limit = if unsure {
@@ -168,9 +222,15 @@ impl HeadingFromWalls {
         } else {
             self.limit_rad
         };
-        wall_votes(normals, depth, depth_scale, building_from_camera)
-            .offset(limit)
-            .map(|offset| -self.gain * offset)
+        wall_votes(
+            normals,
+            depth,
+            depth_scale,
+            building_from_camera,
+            &head.omega_in_camera,
+        )
+        .offset(limit)
+        .map(|offset| -self.gain * offset)
     }
 
     /// Whether a `turn` this frame gave shows the heading within
@@ -218,6 +278,17 @@ mod tests {
         );
     }
 
+    /// The correction's turn with the head still.
+    fn turn_still(
+        correction: &HeadingFromWalls,
+        normals: &mut GridNormals,
+        depth: &[u16],
+        rotation: &Rotation3<f64>,
+        unsure: bool,
+    ) -> Option<f64> {
+        correction.turn(normals, depth, 5000.0, rotation, HeadMotion::STILL, unsure)
+    }
+
     /// A room of walls at `wall_deg` to the building's axes.
     fn room(wall_deg: f64) -> LevelScene {
         let (s, c) = wall_deg.to_radians().sin_cos();
@@ -261,7 +332,7 @@ mod tests {
     /// Walking with a heading 3 degrees off, the correction turns it back
     /// toward the truth, frame after frame, to within 0.2 degrees; in a
     /// room whose walls are 20 degrees off the axes nothing is turned, nor
-    /// with the head turning at 57 deg/s.
+    /// with the head turning at 115 deg/s.
     #[test]
     fn a_drifted_heading_is_turned_back_onto_the_walls() {
         let k = Intrinsics::simulated_fr1();
@@ -274,8 +345,7 @@ mod tests {
         let mut yaw = truth_yaw + 3f64.to_radians();
         for _ in 0..200 {
             let rotation = pose(yaw).rotation.to_rotation_matrix();
-            let turn = correction
-                .turn(&mut normals, &depth, 5000.0, &rotation, 0.0, false)
+            let turn = turn_still(&correction, &mut normals, &depth, &rotation, false)
                 .expect("walls in view");
             yaw += turn;
         }
@@ -285,14 +355,14 @@ mod tests {
         let skewed = room(20.0);
         let depth = depth_at(&skewed, &pose(truth_yaw));
         let rotation = pose(truth_yaw).rotation.to_rotation_matrix();
-        let votes = wall_votes(&mut normals, &depth, 5000.0, &rotation);
+        let votes = wall_votes(&mut normals, &depth, 5000.0, &rotation, &Vector3::zeros());
         assert!(
             votes.count() >= MIN_WALL_NORMALS,
             "{} normals",
             votes.count()
         );
         assert_eq!(
-            correction.turn(&mut normals, &depth, 5000.0, &rotation, 0.0, false),
+            turn_still(&correction, &mut normals, &depth, &rotation, false),
             None
         );
         // Nor while the head turns fast, whatever the walls say.
@@ -300,16 +370,84 @@ mod tests {
         let rotation = pose(truth_yaw + 3f64.to_radians())
             .rotation
             .to_rotation_matrix();
-        assert!(
-            correction
-                .turn(&mut normals, &depth, 5000.0, &rotation, 0.0, false)
-                .is_some()
-        );
+        assert!(turn_still(&correction, &mut normals, &depth, &rotation, false).is_some());
         assert_eq!(
-            correction.turn(&mut normals, &depth, 5000.0, &rotation, 1.0, false),
+            correction.turn(
+                &mut normals,
+                &depth,
+                5000.0,
+                &rotation,
+                HeadMotion {
+                    rate_rps: 2.0,
+                    omega_in_camera: Vector3::new(0.0, -2.0, 0.0)
+                },
+                false
+            ),
             None
         );
     }
+    /// A rolling shutter shears the walls of a turning head's view: with
+    /// the camera pitched down, the walls fill the upper rows, exposed
+    /// before the middle one, and at 150 deg/s (the Stop & Scan sweeps'
+    /// fastest) their bearings come out 0.45 degrees off what a global
+    /// shutter shows. Undone, they are within 0.05 degrees of it. The sheared view is
+    /// rendered exactly: each lattice row (the only pixels the normals
+    /// read) from its own exposure's pose.
+    #[test]
+    fn a_rolling_shutters_shear_of_the_walls_is_undone() {
+        let k = Intrinsics {
+            readout_s: crate::camera::CONSUMER_RGBD_READOUT_S,
+            ..Intrinsics::simulated_fr1()
+        };
+        let pose = walking_camera(30f64.to_radians());
+        let level = room(0.0);
+        // Without the depth noise, which differs between the renders.
+        let exact_depth = |pose: &nalgebra::Isometry3<f64>| {
+            let settings = RenderSettings {
+                seed: 3,
+                frame: 0,
+                noisy: false,
+            };
+            Renderer::render_once(&level, k, pose, &settings).depth
+        };
+        let global = exact_depth(&pose);
+        // The head turning at 150 deg/s about the vertical, as the
+        // navigator finds it from two frames' orientations.
+        let dt = 1.0 / 30.0;
+        let turned = UnitQuaternion::from_scaled_axis(Vector3::z() * 150f64.to_radians() * dt);
+        let head = HeadMotion::between(&pose.rotation, &(turned * pose.rotation), dt);
+        assert!((head.rate_rps.to_degrees() - 150.0).abs() < 1e-6);
+        let omega_in_camera = head.omega_in_camera;
+        let (w, h) = (k.width as usize, k.height as usize);
+        let mut rolling = global.clone();
+        for row in (0..h).step_by(WALL_STEP_PX) {
+            let tau = (row as f64 / h as f64 - 0.5) * k.readout_s;
+            let mut at_row = pose;
+            at_row.rotation *= UnitQuaternion::from_scaled_axis(omega_in_camera * tau);
+            let depth = exact_depth(&at_row);
+            rolling[row * w..(row + 1) * w].copy_from_slice(&depth[row * w..(row + 1) * w]);
+        }
+        let mut normals = GridNormals::new(WALL_STEP_PX, &k);
+        let rotation = pose.rotation.to_rotation_matrix();
+        let mut offset_deg = |depth: &[u16], omega: Vector3<f64>| {
+            wall_votes(&mut normals, depth, 5000.0, &rotation, &omega)
+                .offset(10f64.to_radians())
+                .expect("walls in view")
+                .to_degrees()
+        };
+        let still = offset_deg(&global, Vector3::zeros());
+        let sheared = offset_deg(&rolling, Vector3::zeros());
+        let undone = offset_deg(&rolling, omega_in_camera);
+        assert!(
+            (sheared - still).abs() > 0.3,
+            "sheared {sheared:.3}, {still:.3} still"
+        );
+        assert!(
+            (undone - still).abs() < 0.05,
+            "undone {undone:.3}, {still:.3} still"
+        );
+    }
+
     #[test]
     fn an_unsure_heading_is_turned_back_from_further_off_until_it_settles() {
         let k = Intrinsics::simulated_fr1();
@@ -324,13 +462,12 @@ mod tests {
         let mut yaw = truth_yaw + 8f64.to_radians();
         let rotation = |yaw: f64| pose(yaw).rotation.to_rotation_matrix();
         assert_eq!(
-            correction.turn(&mut normals, &depth, 5000.0, &rotation(yaw), 0.0, false),
+            turn_still(&correction, &mut normals, &depth, &rotation(yaw), false),
             None
         );
         let mut settled_at = None;
         for i in 0..200 {
-            let turn = correction
-                .turn(&mut normals, &depth, 5000.0, &rotation(yaw), 0.0, true)
+            let turn = turn_still(&correction, &mut normals, &depth, &rotation(yaw), true)
                 .expect("walls in view");
             if correction.settles(turn) {
                 settled_at.get_or_insert((i, wrap_angle(yaw - truth_yaw).to_degrees()));
@@ -344,12 +481,11 @@ mod tests {
         // A room 20 degrees off the axes is not snapped even then.
         let skewed = depth_at(&room(20.0), &pose(truth_yaw));
         assert_eq!(
-            correction.turn(
+            turn_still(
+                &correction,
                 &mut normals,
                 &skewed,
-                5000.0,
                 &rotation(truth_yaw),
-                0.0,
                 true
             ),
             None

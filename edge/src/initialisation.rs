@@ -212,11 +212,13 @@ pub fn initialise(
         let building_from_camera =
             Rotation3::from_axis_angle(&Vector3::z_axis(), yaw) * level_from_camera;
         let mut normals = GridNormals::new(WALL_STEP_PX, k);
+        // Standing still at the start: no shear.
         wall_votes(
             &mut normals,
             input.depth,
             input.depth_scale,
             &building_from_camera,
+            &Vector3::zeros(),
         )
         .offset(limit)
         .map(|offset| -offset)
@@ -248,6 +250,10 @@ pub struct GridNormals {
     step: usize,
     /// Image width, pixels.
     width: usize,
+    /// Image height, pixels.
+    height: usize,
+    /// The camera's rolling-shutter readout, s (0: a global shutter).
+    readout_s: f64,
     cols: usize,
     rows: usize,
     /// Undistorted normalised coordinates of each lattice pixel, row-major.
@@ -272,6 +278,8 @@ impl GridNormals {
         GridNormals {
             step,
             width: w,
+            height: h,
+            readout_s: k.readout_s,
             cols,
             rows,
             rays,
@@ -287,15 +295,42 @@ impl GridNormals {
         &mut self,
         depth: &[u16],
         depth_scale: f64,
+        each: impl FnMut(Vector3<f64>, Vector3<f64>),
+    ) {
+        self.for_each_deskewed(depth, depth_scale, &Vector3::zeros(), each);
+    }
+
+    /// [`GridNormals::for_each`] for a camera turning at `omega_in_camera`
+    /// (its own frame, rad/s): each point is taken, through a rolling
+    /// shutter if the camera has one, into the camera of the middle row's
+    /// instant ([`crate::odometry::to_middle_row`]), which is the frame's
+    /// pose, before the normals are taken.
+    pub fn for_each_deskewed(
+        &mut self,
+        depth: &[u16],
+        depth_scale: f64,
+        omega_in_camera: &Vector3<f64>,
         mut each: impl FnMut(Vector3<f64>, Vector3<f64>),
     ) {
         let (s, w, cols) = (self.step, self.width, self.cols);
-        for (i, (point, &(xn, yn))) in self.points.iter_mut().zip(&self.rays).enumerate() {
-            let d = depth[(i / cols) * s * w + (i % cols) * s];
-            *point = (d != 0).then(|| {
-                let z = d as f64 / depth_scale;
-                Vector3::new(xn * z, yn * z, z)
-            });
+        let (h, readout) = (self.height as f64, self.readout_s);
+        let skewed = readout > 0.0 && *omega_in_camera != Vector3::zeros();
+        for (r, (points, rays)) in self
+            .points
+            .chunks_mut(cols)
+            .zip(self.rays.chunks(cols))
+            .enumerate()
+        {
+            let tau = ((r * s) as f64 / h - 0.5) * readout;
+            let to_middle = Rotation3::new(omega_in_camera * tau);
+            for (c, (point, &(xn, yn))) in points.iter_mut().zip(rays).enumerate() {
+                let d = depth[r * s * w + c * s];
+                *point = (d != 0).then(|| {
+                    let z = d as f64 / depth_scale;
+                    let p = Vector3::new(xn * z, yn * z, z);
+                    if skewed { to_middle * p } else { p }
+                });
+            }
         }
         let at = |r: usize, c: usize| self.points[r * cols + c];
         for r in 1..self.rows.saturating_sub(1) {

@@ -32,7 +32,7 @@ use wayfinder_api::map_tiles::{MapUpdate, Tile};
 use wayfinder_api::{Cue, FusionRule};
 
 use crate::body_heading::BodyHeading;
-use crate::building_axes::{HeadingFromWalls, WALL_STEP_PX};
+use crate::building_axes::{HeadMotion, HeadingFromWalls, WALL_STEP_PX};
 use crate::camera::Intrinsics;
 use crate::gravity_levelling::{GravityConfig, GravityLevelling};
 use crate::guidance::{CueConfig, CueGenerator, StopReason, rotation_to};
@@ -442,11 +442,9 @@ impl Navigator {
         }
         // The walls in view keep a tracked heading on the building's axes
         // (not while the head turns fast: see HeadingFromWalls).
-        let head_rate_rps = match self.last_estimate {
-            Some((t, last)) if frame.t_s > t => {
-                last.rotation.angle_to(&pose.rotation) / (frame.t_s - t)
-            }
-            _ => f64::INFINITY,
+        let head = match self.last_estimate {
+            Some((t, last)) => HeadMotion::between(&last.rotation, &pose.rotation, frame.t_s - t),
+            None => HeadMotion::UNKNOWN,
         };
         let turn = self
             .config
@@ -458,7 +456,7 @@ impl Navigator {
                     frame.depth,
                     frame.depth_scale,
                     &pose.rotation.to_rotation_matrix(),
-                    head_rate_rps,
+                    head,
                     self.heading_unsure,
                 )?;
                 self.heading_unsure &= !h.settles(turn);
