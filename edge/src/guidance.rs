@@ -110,8 +110,9 @@ pub struct CueConfig {
     /// The user's walking speed on Straight, m/s (1.0: the simulated
     /// walker).
     pub user_walk_speed_mps: f64,
-    /// The user's speed while turning, m/s (0.3: a turn cue is walked as
-    /// an arc of about 0.3 m radius, not on the spot).
+    /// The user's speed while turning, m/s, at most (0.3: a turn cue
+    /// slows a walking user to an arc of about 0.3 m radius, and never
+    /// speeds one up: standing, they turn on the spot).
     pub user_turn_speed_mps: f64,
     /// How fast the user speeds up, m/s^2 (1.0).
     pub user_accel_mps2: f64,
@@ -330,7 +331,7 @@ impl CueGenerator {
         let max_dw = self.config.user_turn_accel_rps2 * dt;
         let (mut w, mut rotation) = (0.0, 0.0);
         while tau < to_s {
-            let (_, rate) = self.commanded(tau, t_s, cue, hold_s);
+            let (_, rate) = self.commanded(tau, t_s, cue, hold_s, 0.0);
             w += (rate - w).clamp(-max_dw, max_dw);
             if tau >= from_s {
                 rotation += w * dt;
@@ -351,8 +352,9 @@ impl CueGenerator {
     /// The speed (m/s) and counter-clockwise turn rate (rad/s) the user
     /// model acts on at `tau` if `cue` is given at `t_s` and held for
     /// `hold_s`, then Stop & Scan: the cues remembered before the reaction
-    /// time has passed since `t_s`.
-    fn commanded(&self, tau: f64, t_s: f64, cue: Cue, hold_s: f64) -> (f64, f64) {
+    /// time has passed since `t_s`; `v` is the model's speed then (a turn
+    /// never speeds the user up).
+    fn commanded(&self, tau: f64, t_s: f64, cue: Cue, hold_s: f64, v: f64) -> (f64, f64) {
         let c = &self.config;
         let acted = tau - c.reaction_s;
         let given = if acted >= t_s + hold_s {
@@ -367,8 +369,8 @@ impl CueGenerator {
         };
         match given {
             Cue::Straight => (c.user_walk_speed_mps, 0.0),
-            Cue::TurnLeft => (c.user_turn_speed_mps, c.user_turn_rate_rps),
-            Cue::TurnRight => (c.user_turn_speed_mps, -c.user_turn_rate_rps),
+            Cue::TurnLeft => (c.user_turn_speed_mps.min(v), c.user_turn_rate_rps),
+            Cue::TurnRight => (c.user_turn_speed_mps.min(v), -c.user_turn_rate_rps),
             Cue::StopScan | Cue::Arrived => (0.0, 0.0),
         }
     }
@@ -416,7 +418,7 @@ impl CueGenerator {
             + c.user_turn_rate_rps / c.user_turn_accel_rps2
             + dt;
         while tau < end + settle {
-            let (cv, cw) = self.commanded(tau, t_s, cue, hold_s);
+            let (cv, cw) = self.commanded(tau, t_s, cue, hold_s, v);
             let dv = cv - v;
             let max_dv = if dv > 0.0 {
                 c.user_accel_mps2
@@ -677,7 +679,7 @@ mod tests {
     }
 
     #[test]
-    fn a_turn_from_rest_is_an_arc_to_its_side() {
+    fn a_turn_from_rest_is_on_the_spot_and_one_while_walking_an_arc() {
         let mut g = CueGenerator::new(CueConfig::default());
         g.stop(0.0);
         let (mut end, mut heading) = (Vector2::zeros(), 0.0);
@@ -686,16 +688,26 @@ mod tests {
             true
         });
         // A second of turning at 60 deg/s (the ramps up and down cancel):
-        // 60 degrees, along an arc of about 0.3 m radius to the left.
+        // 60 degrees, standing where the user stood.
         assert!((heading.to_degrees() - 60.0).abs() < 1.0, "{heading}");
-        assert!(end.x > 0.1 && end.y > 0.05 && end.norm() < 0.35, "{end}");
-        // Turning right mirrors it.
-        g.predict_motion(1.0, Cue::TurnRight, 1.0, |p, h| {
-            (end, heading) = (p, h);
-            true
-        });
-        assert!((heading.to_degrees() + 60.0).abs() < 1.0, "{heading}");
-        assert!(end.y < -0.05, "{end}");
+        assert!(end.norm() < 1e-12, "{end}");
+        // Walking, a turn slows the user to an arc to its side, and
+        // turning right mirrors it.
+        let mut g = CueGenerator::new(CueConfig::default());
+        assert_eq!(g.steer_predicted(0.0, 0.0), Cue::Straight);
+        for (cue, side) in [(Cue::TurnLeft, 1.0), (Cue::TurnRight, -1.0)] {
+            g.predict_motion(3.0, cue, 1.0, |p, h| {
+                (end, heading) = (p, h);
+                true
+            });
+            assert!(
+                (heading.to_degrees() - side * 60.0).abs() < 1.0,
+                "{heading}"
+            );
+            // Walked on for the reaction time (0.3 m), then slowed
+            // through the turn.
+            assert!(end.x > 0.4 && side * end.y > 0.05, "{end}");
+        }
     }
 
     #[test]

@@ -752,7 +752,7 @@ impl Navigator {
         }
         // Before the first step, one whole scan: the camera sees neither the
         // floor within about 2 m nor what stands beside the user, and the
-        // first turn is walked as an arc through there.
+        // first steps go through there.
         if let Some(scan) = &mut self.start_scan {
             let until = *scan.get_or_insert(t_s + self.config.start_scan_s);
             if t_s < until {
@@ -1494,14 +1494,15 @@ mod tests {
 
     #[test]
     fn inside_the_blocked_band_a_turn_away_is_clear_where_the_mapped_wall_steps_nearer() {
-        // The user stands inside the blocked band (0.25 m from the wall's
-        // cells, interpolated), facing +x along the wall, 3 mm before the cell border
-        // beyond which the wall is mapped nearer. A turn to the
-        // left (away) from rest moves the body about 3 mm on before it
-        // leaves: by cells, that is a cell nearer the wall, and every
-        // cue was refused there (a user stood beside the course's west
-        // wall until the time limit); by the distance interpolated
-        // between cells it is 5 mm nearer, within the tolerance.
+        // The user is inside the blocked band (0.25 m from the wall's
+        // cells, interpolated), facing +x along the wall, 3 mm before the
+        // cell border beyond which the wall is mapped nearer. A turn to
+        // the left (away) from rest is on the spot, and clear. (When turns
+        // were walked as arcs from rest too, the body moved 3 mm on: by
+        // cells, a cell nearer the wall, and every cue was refused there;
+        // a user stood beside the course's west wall until the time limit.
+        // The distance interpolated between cells put it 5 mm nearer,
+        // within the tolerance.)
         let at = Vector2::new(4.997, 5.02);
         let standing_in_the_band = |before: Cue| {
             let (mut nav, ..) = on_known_floor(&wandering_wall());
@@ -1513,8 +1514,8 @@ mod tests {
         };
         let nav = standing_in_the_band(Cue::StopScan);
         assert!(nav.motion_is_clear(2.0, at, 0.0, Cue::TurnLeft));
-        // Turning on toward the wall: no.
-        let nav = standing_in_the_band(Cue::TurnRight);
+        // Walking on, a turn toward the wall: no.
+        let nav = standing_in_the_band(Cue::Straight);
         assert!(!nav.motion_is_clear(2.0, at, 0.0, Cue::TurnRight));
     }
 
@@ -1554,15 +1555,16 @@ mod tests {
 
     #[test]
     fn a_turn_walked_toward_a_wall_is_stopped_in_time() {
-        // Turning at 0.3 m/s, the user goes on turning for the reaction
-        // time before a Stop is acted on: the body's centre moves about
-        // 0.13 m on, along the arc. With a wall 0.35 m ahead (its face 0.1
-        // m from the body) that is too far; the fixed alert, which only
-        // stops Straight, would not stop the turn. From rest, or with the
-        // wall further, the turn is clear.
-        assert!(!clear_before_wall(5.35, Cue::TurnLeft, Cue::TurnLeft));
+        // Walking at 1 m/s, the user walks on for the reaction time before
+        // acting on a turn, then slows to 0.3 m/s along its arc, and on
+        // the Stop that may follow, brakes: the body's centre moves about
+        // 0.6 m on. With a wall 0.8 m ahead (its face 0.55 m from the
+        // body) that is too far; the fixed alert, which only stops
+        // Straight, would not stop the turn. From rest (on the spot), or
+        // with the wall further, the turn is clear.
+        assert!(!clear_before_wall(5.8, Cue::Straight, Cue::TurnLeft));
         assert!(clear_before_wall(5.35, Cue::StopScan, Cue::TurnLeft));
-        assert!(clear_before_wall(5.8, Cue::TurnLeft, Cue::TurnLeft));
+        assert!(clear_before_wall(6.5, Cue::Straight, Cue::TurnLeft));
     }
 
     #[test]
@@ -1627,12 +1629,12 @@ mod tests {
 
     #[test]
     fn a_refused_cue_holds_stop_and_scan_until_the_user_stands_still() {
-        // The user model has turned left for 2 s (at 0.3 m/s, along an
-        // arc) at (5, 5) facing +x, with a wall mapped 0.35 m ahead and the
-        // goal to the left: the turn goes on, but walked on it would reach
-        // the wall, so the check stops it. The model's user stands still
-        // 0.47 s later (0.3 s reaction, then braking); the body stays put
-        // here, as if the user stopped at once.
+        // The user model has walked Straight for 2 s (at 1 m/s) to (5, 5)
+        // facing +x, with a wall mapped 0.35 m ahead and the goal to the
+        // left: a turn, walked as an arc from that speed, would reach the
+        // wall, so the check stops it. The model's user stands still 0.8 s
+        // later (0.3 s reaction, then braking); the body stays put here,
+        // as if the user stopped at once.
         let frames = |hold_refusals: bool| {
             let config = NavigatorConfig {
                 start_scan_s: 0.0,
@@ -1642,7 +1644,7 @@ mod tests {
             let (mut nav, rgb, depth, pose) =
                 on_known_floor_with(navigator_with(config), &wall_across(5.35));
             nav.set_goal(Vector2::new(5.0, 7.5));
-            cued_for_two_seconds(&mut nav, Cue::TurnLeft);
+            cued_for_two_seconds(&mut nav, Cue::Straight);
             let rest = 2.0 + nav.cues.time_to_rest(2.0);
             let cues: Vec<_> = (0..30)
                 .map(|f| {
@@ -1657,10 +1659,10 @@ mod tests {
             matches!(c.1, Cue::Straight | Cue::TurnLeft | Cue::TurnRight)
         };
         let (held, rest) = frames(true);
-        assert!((rest - 2.47).abs() < 0.03, "{rest}");
+        assert!((rest - 2.8).abs() < 0.03, "{rest}");
         assert_eq!(held[0].2, Some(StopReason::ObstacleAhead), "{held:?}");
         // Stop & Scan until the model stands still; then the turn, from
-        // rest, where it is clear.
+        // rest (on the spot), where it is clear.
         let first_move = held
             .iter()
             .find(moving)

@@ -122,7 +122,12 @@ fn dropped_and_late_frames_still_get_there_and_never_say_straight_unsure() {
 #[test]
 fn frames_later_than_the_watchdog_withdraw_the_cue() {
     // A third of the frames 400 ms late: cues that old are stale, and the
-    // gaps they leave are filled with Stop & Scan.
+    // gaps they leave are filled with Stop & Scan. A late frame holds the
+    // frames behind it, so the cues are that late most of the time, and
+    // nearly every Straight is withdrawn: the user is held where they
+    // stand (turning on the spot), never walked on a stale Straight, and
+    // touches nothing. (Until turns from rest were on the spot, the user
+    // got there on the turns' arcs alone, which no cue asked for.)
     let sim = walk(
         "Kitchen",
         "Fridge",
@@ -136,16 +141,13 @@ fn frames_later_than_the_watchdog_withdraw_the_cue() {
     );
     let r = &sim.report;
     assert!(
-        r.watchdog_stops > 0,
-        "the watchdog never acted on {} late frames",
+        r.watchdog_stops > 100,
+        "the watchdog acted {} times on {} late frames",
+        r.watchdog_stops,
         r.late_frames
     );
     sure_or_stopped(&sim);
-    assert!(
-        r.arrived,
-        "{}: {:.2} m from the goal",
-        r.ended, r.final_distance_m
-    );
+    assert_eq!(r.collisions, 0, "collisions");
 }
 
 #[test]

@@ -6,7 +6,9 @@
 //! a heading (radians counter-clockwise from +x, building frame). Motion is
 //! smooth (speed and turn rate change with bounded acceleration, as a person
 //! does), so the IMU sees finite accelerations. Cue responses (issue 2):
-//! Straight 1.0 m/s; Turn left/right at 60 deg/s slowing to 0.3 m/s; Stop &
+//! Straight 1.0 m/s; Turn left/right at 60 deg/s slowing to 0.3 m/s (never
+//! speeding up: a user standing still turns on the spot, as the cue's name
+//! says, and one slowing down goes on slowing); Stop &
 //! Scan stops and sweeps the head +-45 degrees over about 2 s; Arrived stops;
 //! every cue takes effect 0.3 s after it is given.
 //!
@@ -40,7 +42,8 @@ const SLIDE_ANGLES_DEG: [f64; 2] = [15.0, 30.0];
 pub struct WalkerParams {
     /// Speed on Straight, m/s.
     pub walk_speed_mps: f64,
-    /// Speed while turning, m/s.
+    /// Speed while turning, m/s, at most: a turn slows a walking user to
+    /// it, and never speeds one up.
     pub turn_speed_mps: f64,
     /// Turn rate on Turn left/right, rad/s.
     pub turn_rate_rps: f64,
@@ -261,12 +264,12 @@ impl Walker {
                 scanning: false,
             },
             Some(Cue::TurnLeft) => Intent {
-                speed_mps: p.turn_speed_mps,
+                speed_mps: p.turn_speed_mps.min(self.speed_mps),
                 yaw_rate_rps: p.turn_rate_rps,
                 scanning: false,
             },
             Some(Cue::TurnRight) => Intent {
-                speed_mps: p.turn_speed_mps,
+                speed_mps: p.turn_speed_mps.min(self.speed_mps),
                 yaw_rate_rps: -p.turn_rate_rps,
                 scanning: false,
             },
