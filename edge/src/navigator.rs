@@ -97,15 +97,10 @@ pub struct NavigatorConfig {
     /// ([`crate::gravity_levelling`]), or `None`.
     pub gravity_levelling: Option<GravityConfig>,
     /// For a new destination, Stop & Scan this long before the first step,
-    /// once turned (on the spot) to face the way, s (2: one sweep of the
-    /// simulated walker's head, 45 degrees each way, tilted down).
-    /// Measured reasons: 11 of the course's 17 collisions (seed 1, 20
+    /// s (2: one sweep of the simulated walker's head, 45 degrees each
+    /// way). Measured reason: 11 of the course's 17 collisions (seed 1, 20
     /// pairs) came in the first 6 s, the first turn's arc meeting a door's
-    /// frame or a wall beside the start that no frame had shown; and with
-    /// turns from rest on the spot, a scan before the turn left unseen
-    /// what stood below the view on the way: from the course's water
-    /// fountain (0.95 m tall, 0.5 m beside the start), Straight toward it
-    /// on 39 frames and a collision, on both trips from there.
+    /// frame or a wall beside the start that no frame had shown.
     pub start_scan_s: f64,
     /// Check every cue that moves the user against the map with the user
     /// model (`Navigator::motion_is_clear`); `false` only to measure
@@ -755,6 +750,16 @@ impl Navigator {
         if t_s < self.alert_until_s {
             return Some(StopReason::ObstacleAhead);
         }
+        // Before the first step, one whole scan: the camera sees neither the
+        // floor within about 2 m nor what stands beside the user, and the
+        // first steps go through there.
+        if let Some(scan) = &mut self.start_scan {
+            let until = *scan.get_or_insert(t_s + self.config.start_scan_s);
+            if t_s < until {
+                return Some(StopReason::MapUnknownAhead);
+            }
+            self.start_scan = None;
+        }
         let map = MapView {
             gtm: &self.gtm,
             chamfer: &self.chamfer,
@@ -797,19 +802,6 @@ impl Navigator {
         // away from it is not stopped. Straight needs both the way the body
         // faces now and the walking line (the one the user will face once
         // the turns already cued have run out) clear.
-        // Before the first step, one whole scan, facing the way (turned on
-        // the spot to it): the camera sees neither the floor within about
-        // 2 m nor, with the head up, what stands below it nearer than about
-        // 1.5 m, and the first steps go through there.
-        if out.cue == Cue::Straight
-            && let Some(scan) = &mut self.start_scan
-        {
-            let until = *scan.get_or_insert(t_s + self.config.start_scan_s);
-            if t_s < until {
-                return Some(StopReason::MapUnknownAhead);
-            }
-            self.start_scan = None;
-        }
         let walking = heading + self.cues.last_pending_rotation();
         if out.cue == Cue::Straight
             && (facing_blocked
@@ -1424,47 +1416,6 @@ mod tests {
         (0..80)
             .map(|k| Vector2::new(x, 3.0 + k as f64 * 0.05))
             .collect()
-    }
-
-    #[test]
-    fn the_first_scan_comes_once_the_user_faces_the_way() {
-        // The goal is to the left: the user is turned on the spot first,
-        // and the scan (Stop & Scan, the way not yet seen) comes facing the
-        // way, before the first step; the head turns as the user model
-        // turns the body.
-        let (mut nav, rgb, depth, pose) =
-            on_known_floor_with(navigator_with(NavigatorConfig::default()), &[]);
-        nav.set_goal(Vector2::new(5.0, 7.5));
-        let cues: Vec<_> = (0..180)
-            .map(|f| {
-                let t = 10.0 + f as f64 / 30.0;
-                let yaw = nav.cues.model_rotation(10.0, t);
-                let mut turned = pose;
-                turned.rotation =
-                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * pose.rotation;
-                let out = nav.step(&posed(t, &rgb, &depth, turned));
-                (out.cue, out.stop)
-            })
-            .collect();
-        let scan = (Cue::StopScan, Some(StopReason::MapUnknownAhead));
-        assert_eq!(cues[0], (Cue::TurnLeft, None), "{cues:?}");
-        let first_scan = cues.iter().position(|c| *c == scan).expect("a scan");
-        let first_step = cues
-            .iter()
-            .position(|c| c.0 == Cue::Straight)
-            .expect("a step");
-        assert!(first_scan < first_step, "{cues:?}");
-        assert!(
-            cues[first_scan..first_scan + 60].iter().all(|c| *c == scan),
-            "{cues:?}"
-        );
-        // (Until the stall check notices the user never walks.)
-        assert!(
-            cues[first_step..first_step + 30]
-                .iter()
-                .all(|c| c.0 == Cue::Straight),
-            "{cues:?}"
-        );
     }
 
     #[test]
