@@ -14,7 +14,7 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Vector2};
 use wayfinder_api::{FusionRule, samples};
-use wayfinder_edge::building_axes::{HeadMotion, HeadingFromWalls, WALL_STEP_PX};
+use wayfinder_edge::building_axes::{HeadingFromWalls, WALL_STEP_PX};
 use wayfinder_edge::camera::Intrinsics;
 use wayfinder_edge::guidance::{CueConfig, CueGenerator, rotation_to};
 use wayfinder_edge::initialisation::GridNormals;
@@ -101,7 +101,7 @@ fn mapping(c: &mut Criterion) {
         b.iter(|| {
             let i = next();
             let r = w.poses[i].rotation.to_rotation_matrix();
-            let still = HeadMotion::STILL;
+            let still = Some(&nalgebra::Vector3::zeros());
             black_box(walls.turn(
                 &mut normals,
                 black_box(&w.depths[i]),
@@ -121,10 +121,7 @@ fn mapping(c: &mut Criterion) {
             ..k
         };
         let mut normals = GridNormals::new(WALL_STEP_PX, &rolling);
-        let head = HeadMotion {
-            rate_rps: 60f64.to_radians(),
-            omega_in_camera: nalgebra::Vector3::new(0.0, -60f64.to_radians(), 0.0),
-        };
+        let head = nalgebra::Vector3::new(0.0, -60f64.to_radians(), 0.0);
         b.iter(|| {
             let i = next();
             let r = w.poses[i].rotation.to_rotation_matrix();
@@ -133,7 +130,7 @@ fn mapping(c: &mut Criterion) {
                 black_box(&w.depths[i]),
                 scale,
                 &r,
-                head,
+                Some(&head),
                 false,
             ))
         })

@@ -109,41 +109,16 @@ pub fn wall_votes(
     votes
 }
 
-/// The head's motion over a frame, as the walls' correction needs it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HeadMotion {
-    /// Angular speed, rad/s (infinite when unknown).
-    pub rate_rps: f64,
-    /// Angular velocity in the camera's own frame, rad/s.
-    pub omega_in_camera: Vector3<f64>,
-}
-
-impl HeadMotion {
-    /// A head at rest.
-    pub const STILL: HeadMotion = HeadMotion {
-        rate_rps: 0.0,
-        omega_in_camera: Vector3::new(0.0, 0.0, 0.0),
-    };
-
-    /// Unknown motion (no earlier pose): no correction is made.
-    pub const UNKNOWN: HeadMotion = HeadMotion {
-        rate_rps: f64::INFINITY,
-        omega_in_camera: Vector3::new(0.0, 0.0, 0.0),
-    };
-
-    /// The motion from orientation `from` to `to` (building from camera)
-    /// over `dt_s` seconds; [`HeadMotion::UNKNOWN`] unless time passed.
-    pub fn between(from: &UnitQuaternion<f64>, to: &UnitQuaternion<f64>, dt_s: f64) -> HeadMotion {
-        if !(dt_s > 0.0 && dt_s.is_finite()) {
-            return HeadMotion::UNKNOWN;
-        }
-        // In the camera's frame: to = from * exp(omega dt).
-        let omega_in_camera = (from.inverse() * to).scaled_axis() / dt_s;
-        HeadMotion {
-            rate_rps: omega_in_camera.norm(),
-            omega_in_camera,
-        }
-    }
+/// The head's angular velocity in the camera's own frame, rad/s, from
+/// orientation `from` to `to` (building from camera) over `dt_s` seconds;
+/// `None` unless time passed.
+pub fn head_angular_velocity(
+    from: &UnitQuaternion<f64>,
+    to: &UnitQuaternion<f64>,
+    dt_s: f64,
+) -> Option<Vector3<f64>> {
+    // In the camera's frame: to = from * exp(omega dt).
+    (dt_s > 0.0 && dt_s.is_finite()).then(|| (from.inverse() * to).scaled_axis() / dt_s)
 }
 
 /// Settings of the heading correction while walking.
@@ -202,35 +177,28 @@ impl HeadingFromWalls {
     /// The turn to give an estimated heading (rad, counter-clockwise) whose
     /// rotation is `building_from_camera`, from the walls in this depth
     /// frame (`normals`: a lattice of every [`WALL_STEP_PX`]-th pixel), with
-    /// the head moving as `head`, the heading `unsure` or not (offsets up
-    /// to `unsure_limit_rad` or `limit_rad` taken); None when they say
-    /// nothing or the head turns too fast.
+    /// the head turning at `omega_in_camera` (its own frame, rad/s; `None`:
+    /// unknown), the heading `unsure` or not (offsets up to
+    /// `unsure_limit_rad` or `limit_rad` taken); None when they say nothing
+    /// or the head turns too fast (or at a rate not known).
     pub fn turn(
         &self,
         normals: &mut GridNormals,
         depth: &[u16],
         depth_scale: f64,
         building_from_camera: &Rotation3<f64>,
-        head: HeadMotion,
+        omega_in_camera: Option<&Vector3<f64>>,
         unsure: bool,
     ) -> Option<f64> {
-        if head.rate_rps.abs() > self.max_head_rate_rps || head.rate_rps.is_nan() {
-            return None;
-        }
+        let omega = omega_in_camera.filter(|w| w.norm() <= self.max_head_rate_rps)?;
         let limit = if unsure {
             self.unsure_limit_rad
         } else {
             self.limit_rad
         };
-        wall_votes(
-            normals,
-            depth,
-            depth_scale,
-            building_from_camera,
-            &head.omega_in_camera,
-        )
-        .offset(limit)
-        .map(|offset| -self.gain * offset)
+        wall_votes(normals, depth, depth_scale, building_from_camera, omega)
+            .offset(limit)
+            .map(|offset| -self.gain * offset)
     }
 
     /// Whether a `turn` this frame gave shows the heading within
@@ -286,7 +254,14 @@ mod tests {
         rotation: &Rotation3<f64>,
         unsure: bool,
     ) -> Option<f64> {
-        correction.turn(normals, depth, 5000.0, rotation, HeadMotion::STILL, unsure)
+        correction.turn(
+            normals,
+            depth,
+            5000.0,
+            rotation,
+            Some(&Vector3::zeros()),
+            unsure,
+        )
     }
 
     /// A room of walls at `wall_deg` to the building's axes.
@@ -377,10 +352,7 @@ mod tests {
                 &depth,
                 5000.0,
                 &rotation,
-                HeadMotion {
-                    rate_rps: 2.0,
-                    omega_in_camera: Vector3::new(0.0, -2.0, 0.0)
-                },
+                Some(&Vector3::new(0.0, -2.0, 0.0)),
                 false
             ),
             None
@@ -415,9 +387,9 @@ mod tests {
         // navigator finds it from two frames' orientations.
         let dt = 1.0 / 30.0;
         let turned = UnitQuaternion::from_scaled_axis(Vector3::z() * 150f64.to_radians() * dt);
-        let head = HeadMotion::between(&pose.rotation, &(turned * pose.rotation), dt);
-        assert!((head.rate_rps.to_degrees() - 150.0).abs() < 1e-6);
-        let omega_in_camera = head.omega_in_camera;
+        let omega_in_camera = head_angular_velocity(&pose.rotation, &(turned * pose.rotation), dt)
+            .expect("time passed");
+        assert!((omega_in_camera.norm().to_degrees() - 150.0).abs() < 1e-6);
         let (w, h) = (k.width as usize, k.height as usize);
         let mut rolling = global.clone();
         for row in (0..h).step_by(WALL_STEP_PX) {

@@ -321,14 +321,17 @@ impl GridNormals {
             .zip(self.rays.chunks(cols))
             .enumerate()
         {
-            let tau = ((r * s) as f64 / h - 0.5) * readout;
-            let to_middle = Rotation3::new(omega_in_camera * tau);
+            // One rotation per lattice row, and none for a global shutter.
+            let to_middle = skewed.then(|| {
+                let tau = crate::odometry::row_exposure_s((r * s) as f64, h, readout);
+                Rotation3::new(omega_in_camera * tau)
+            });
             for (c, (point, &(xn, yn))) in points.iter_mut().zip(rays).enumerate() {
                 let d = depth[r * s * w + c * s];
                 *point = (d != 0).then(|| {
                     let z = d as f64 / depth_scale;
                     let p = Vector3::new(xn * z, yn * z, z);
-                    if skewed { to_middle * p } else { p }
+                    to_middle.map_or(p, |m| m * p)
                 });
             }
         }

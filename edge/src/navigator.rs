@@ -32,7 +32,7 @@ use wayfinder_api::map_tiles::{MapUpdate, Tile};
 use wayfinder_api::{Cue, FusionRule};
 
 use crate::body_heading::BodyHeading;
-use crate::building_axes::{HeadMotion, HeadingFromWalls, WALL_STEP_PX};
+use crate::building_axes::{HeadingFromWalls, WALL_STEP_PX, head_angular_velocity};
 use crate::camera::Intrinsics;
 use crate::gravity_levelling::{GravityConfig, GravityLevelling};
 use crate::guidance::{CueConfig, CueGenerator, StopReason, rotation_to};
@@ -442,10 +442,9 @@ impl Navigator {
         }
         // The walls in view keep a tracked heading on the building's axes
         // (not while the head turns fast: see HeadingFromWalls).
-        let head = match self.last_estimate {
-            Some((t, last)) => HeadMotion::between(&last.rotation, &pose.rotation, frame.t_s - t),
-            None => HeadMotion::UNKNOWN,
-        };
+        let head = self.last_estimate.and_then(|(t, last)| {
+            head_angular_velocity(&last.rotation, &pose.rotation, frame.t_s - t)
+        });
         let turn = self
             .config
             .heading_from_walls
@@ -456,7 +455,7 @@ impl Navigator {
                     frame.depth,
                     frame.depth_scale,
                     &pose.rotation.to_rotation_matrix(),
-                    head,
+                    head.as_ref(),
                     self.heading_unsure,
                 )?;
                 self.heading_unsure &= !h.settles(turn);

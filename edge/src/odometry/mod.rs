@@ -702,10 +702,18 @@ impl VisualOdometry {
     }
 }
 
+/// When a rolling shutter with readout `readout_s` exposes image row `row`
+/// (of `height`, raw pixels), s after the middle row (whose instant is the
+/// frame's time): `(row - height/2) / height * readout_s`.
+#[inline]
+pub fn row_exposure_s(row: f64, height: f64, readout_s: f64) -> f64 {
+    (row - 0.5 * height) / height * readout_s
+}
+
 /// A point seen on image row `row` (of `height`, raw pixels) of a rolling
 /// shutter with readout `readout_s`, in the camera frame of the middle row's
-/// instant: the row is exposed `tau = (row - height/2) / height * readout_s`
-/// after the middle one, when the camera has turned by `exp(omega tau)`
+/// instant: the row is exposed `tau` ([`row_exposure_s`]) after the middle
+/// one, when the camera has turned by `exp(omega tau)`
 /// (`omega` its angular velocity in its own frame, rad/s), so the point lies
 /// at `exp(omega tau) p` in the middle row's camera. Translation during the
 /// readout is neglected (at 1 m/s, 14 ms: 1.4 cm, against rotation's
@@ -717,8 +725,7 @@ pub fn to_middle_row(
     readout_s: f64,
     omega: &Vector3<f64>,
 ) -> Vector3<f64> {
-    let tau = (row - 0.5 * height) / height * readout_s;
-    Rotation3::new(omega * tau) * p
+    Rotation3::new(omega * row_exposure_s(row, height, readout_s)) * p
 }
 
 /// The camera's angular velocity (its own frame, rad/s) over a motion

@@ -50,7 +50,7 @@ impl RollingShutter {
         self.global.depth.copy_from_slice(&frame.depth);
         let (w, h) = (k.width as usize, k.height as usize);
         for y in 0..h {
-            let tau = (y as f64 - 0.5 * h as f64) / h as f64 * k.readout_s;
+            let tau = crate::odometry::row_exposure_s(y as f64, h as f64, k.readout_s);
             let r = Rotation3::new(omega * tau);
             let dy = (y as f64 - k.cy) / k.fy;
             for x in 0..w {

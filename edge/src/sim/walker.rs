@@ -606,13 +606,27 @@ mod tests {
     #[test]
     fn turn_cue_turns_at_sixty_degrees_per_second_and_scan_sweeps_the_head() {
         let level = corridor();
-        let mut w = Walker::new(WalkerParams::default(), Vector2::new(2.0, 2.0), 0.0, 0.0);
+        let start = Vector2::new(2.0, 2.0);
+        let mut w = Walker::new(WalkerParams::default(), start, 0.0, 0.0);
         w.give_cue(Cue::TurnLeft);
         for _ in 0..(1.3 / DT) as usize {
             w.step_cued(&level, DT);
         }
         assert!((w.yaw_rate_rps - 60f64.to_radians()).abs() < 1e-9);
-        assert!(w.speed_mps <= 0.3 + 1e-9);
+        // From rest, on the spot.
+        assert_eq!(w.speed_mps, 0.0);
+        assert_eq!(w.position, start);
+        // Walking, a turn slows the walker to 0.3 m/s, and it walks on.
+        w.give_cue(Cue::Straight);
+        for _ in 0..(2.0 / DT) as usize {
+            w.step_cued(&level, DT);
+        }
+        assert!((w.speed_mps - 1.0).abs() < 1e-9, "{}", w.speed_mps);
+        w.give_cue(Cue::TurnLeft);
+        for _ in 0..(1.0 / DT) as usize {
+            w.step_cued(&level, DT);
+        }
+        assert!((w.speed_mps - 0.3).abs() < 1e-9, "{}", w.speed_mps);
         w.give_cue(Cue::StopScan);
         let mut max_head = 0.0f64;
         for _ in 0..(4.0 / DT) as usize {
