@@ -35,7 +35,7 @@ use crate::body_heading::BodyHeading;
 use crate::building_axes::{HeadingFromWalls, WALL_STEP_PX, head_angular_velocity};
 use crate::camera::Intrinsics;
 use crate::gravity_levelling::{GravityConfig, GravityLevelling};
-use crate::guidance::{CueConfig, CueGenerator, StopReason, rotation_to};
+use crate::guidance::{CUE_TIMEOUT_S, CueConfig, CueGenerator, StopReason, rotation_to};
 use crate::initialisation::GridNormals;
 use crate::mapping::chamfer::ChamferMap;
 use crate::mapping::global_map::GlobalMap;
@@ -97,10 +97,15 @@ pub struct NavigatorConfig {
     /// ([`crate::gravity_levelling`]), or `None`.
     pub gravity_levelling: Option<GravityConfig>,
     /// For a new destination, Stop & Scan this long before the first step,
-    /// s (2: one sweep of the simulated walker's head, 45 degrees each
-    /// way). Measured reason: 11 of the course's 17 collisions (seed 1, 20
+    /// once turned (on the spot) to face the way, s (2: one sweep of the
+    /// simulated walker's head, 45 degrees each way, tilted down).
+    /// Measured reasons: 11 of the course's 17 collisions (seed 1, 20
     /// pairs) came in the first 6 s, the first turn's arc meeting a door's
-    /// frame or a wall beside the start that no frame had shown.
+    /// frame or a wall beside the start that no frame had shown; and with
+    /// turns from rest on the spot, a scan before the turn left unseen
+    /// what stood below the view on the way: from the course's water
+    /// fountain (0.95 m tall, 0.5 m beside the start), Straight toward it
+    /// on 39 frames and a collision, on both trips from there.
     pub start_scan_s: f64,
     /// Check every cue that moves the user against the map with the user
     /// model (`Navigator::motion_is_clear`); `false` only to measure
@@ -749,16 +754,6 @@ impl Navigator {
         if t_s < self.alert_until_s {
             return Some(StopReason::ObstacleAhead);
         }
-        // Before the first step, one whole scan: the camera sees neither the
-        // floor within about 2 m nor what stands beside the user, and the
-        // first steps go through there.
-        if let Some(scan) = &mut self.start_scan {
-            let until = *scan.get_or_insert(t_s + self.config.start_scan_s);
-            if t_s < until {
-                return Some(StopReason::MapUnknownAhead);
-            }
-            self.start_scan = None;
-        }
         let map = MapView {
             gtm: &self.gtm,
             chamfer: &self.chamfer,
@@ -801,6 +796,19 @@ impl Navigator {
         // away from it is not stopped. Straight needs both the way the body
         // faces now and the walking line (the one the user will face once
         // the turns already cued have run out) clear.
+        // Before the first step, one whole scan, facing the way (turned on
+        // the spot to it): the camera sees neither the floor within about
+        // 2 m nor, with the head up, what stands below it nearer than about
+        // 1.5 m, and the first steps go through there.
+        if out.cue == Cue::Straight
+            && let Some(scan) = &mut self.start_scan
+        {
+            let until = *scan.get_or_insert(t_s + self.config.start_scan_s);
+            if t_s < until {
+                return Some(StopReason::MapUnknownAhead);
+            }
+            self.start_scan = None;
+        }
         let walking = heading + self.cues.last_pending_rotation();
         if out.cue == Cue::Straight
             && (facing_blocked
@@ -1006,9 +1014,14 @@ pub const SAME_BUMP_M: f64 = 0.3;
 /// straight wall wanders by a fraction of a cell along it.
 pub const MOTION_TOLERANCE_M: f64 = 0.01;
 
-/// How long a cue is assumed held before the next frame can change it, s
-/// (two frames at 30 Hz: one may be dropped).
-pub const MOTION_HOLD_S: f64 = 2.0 / 30.0;
+/// How long a cue is assumed held before a later one can change it, s: the
+/// watchdog's patience ([`CUE_TIMEOUT_S`]), the longest a Straight can be
+/// felt after its frame when the frames behind it are dropped or late.
+/// Measured (office, Kitchen -> Restroom, 20 % of the frames dropped and
+/// 10 % 200 ms late): at two frames (67 ms), the Stop & Scan that the
+/// check gave 0.5 m before a door's jamb reached the user 0.1 s late, and
+/// the user, walking at 0.9 m/s, met the jamb.
+pub const MOTION_HOLD_S: f64 = CUE_TIMEOUT_S;
 
 /// A budget for [`NavigatorConfig::plan_work_per_frame`]: open-list entries
 /// a D* Lite repair may take per frame (expanded or dropped as stale; about
@@ -1088,6 +1101,9 @@ fn ms(a: Instant, b: Instant) -> f64 {
 mod tests {
     use super::*;
     use crate::camera::world_from_camera;
+    use crate::sim::scene::LevelScene;
+    use crate::sim::walker::{Walker, WalkerParams};
+    use wayfinder_api::building::Building;
 
     fn blank(k: &Intrinsics) -> (Vec<u8>, Vec<u16>) {
         (vec![0; 3 * k.pixel_count()], vec![0; k.pixel_count()])
@@ -1418,6 +1434,47 @@ mod tests {
     }
 
     #[test]
+    fn the_first_scan_comes_once_the_user_faces_the_way() {
+        // The goal is to the left: the user is turned on the spot first,
+        // and the scan (Stop & Scan, the way not yet seen) comes facing the
+        // way, before the first step; the head turns as the user model
+        // turns the body.
+        let (mut nav, rgb, depth, pose) =
+            on_known_floor_with(navigator_with(NavigatorConfig::default()), &[]);
+        nav.set_goal(Vector2::new(5.0, 7.5));
+        let cues: Vec<_> = (0..180)
+            .map(|f| {
+                let t = 10.0 + f as f64 / 30.0;
+                let yaw = nav.cues.model_rotation(10.0, t);
+                let mut turned = pose;
+                turned.rotation =
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * pose.rotation;
+                let out = nav.step(&posed(t, &rgb, &depth, turned));
+                (out.cue, out.stop)
+            })
+            .collect();
+        let scan = (Cue::StopScan, Some(StopReason::MapUnknownAhead));
+        assert_eq!(cues[0], (Cue::TurnLeft, None), "{cues:?}");
+        let first_scan = cues.iter().position(|c| *c == scan).expect("a scan");
+        let first_step = cues
+            .iter()
+            .position(|c| c.0 == Cue::Straight)
+            .expect("a step");
+        assert!(first_scan < first_step, "{cues:?}");
+        assert!(
+            cues[first_scan..first_scan + 60].iter().all(|c| *c == scan),
+            "{cues:?}"
+        );
+        // (Until the stall check notices the user never walks.)
+        assert!(
+            cues[first_step..first_step + 30]
+                .iter()
+                .all(|c| c.0 == Cue::Straight),
+            "{cues:?}"
+        );
+    }
+
+    #[test]
     fn a_new_destination_starts_with_one_whole_scan() {
         let (mut nav, rgb, depth, pose) =
             on_known_floor_with(navigator_with(NavigatorConfig::default()), &[]);
@@ -1477,6 +1534,70 @@ mod tests {
         let (nav, ..) = on_known_floor(&wall_across(5.78));
         let (here, east) = (Vector2::new(5.0, 5.0), Vector2::new(1.0, 0.0));
         assert!(!nav.alert.obstacle_ahead(&nav.gtm, here, east));
+    }
+
+    #[test]
+    fn a_straight_felt_until_the_watchdog_withdraws_it_still_stops_clear() {
+        // The nearest wall across the floor that the check lets a user
+        // walking at 1 m/s (2 s of Straight) go on Straight toward, to a
+        // centimetre. The worst the frames behind that Straight can do
+        // (dropped or late) is leave it felt until the watchdog withdraws
+        // it, CUE_TIMEOUT_S after its frame. The person (the simulated
+        // walker, not the system's model of them), walking so and then
+        // stopping after their reaction time, ends with the body's centre
+        // no nearer the mapped wall than the check's floor. (Held two
+        // frames, the check let them stop 6 cm past it.)
+        let allowed = |wall_x: f64| clear_before_wall(wall_x, Cue::Straight, Cue::Straight);
+        let (mut refused, mut clear) = (5.3, 7.0);
+        assert!(!allowed(refused) && allowed(clear));
+        while clear - refused > 0.01 {
+            let mid = 0.5 * (refused + clear);
+            if allowed(mid) {
+                clear = mid;
+            } else {
+                refused = mid;
+            }
+        }
+        let level = LevelScene::new(
+            &Building::from_json(
+                &serde_json::json!({
+                    "format": "wayfinder-building/1", "name": "Open floor",
+                    "origin": {"lat": 0.0, "lon": 0.0}, "north_deg": 0.0,
+                    "levels": [{ "level": 0, "size": [20.0, 10.0], "ceiling": 2.5,
+                        "walls": [], "clutter": [] }],
+                    "pois": []
+                })
+                .to_string(),
+            )
+            .expect("valid")
+            .levels[0],
+        );
+        let dt = 1.0 / 600.0;
+        let mut walker = Walker::new(WalkerParams::default(), Vector2::new(3.0, 5.0), 0.0, 0.0);
+        let run_until = |walker: &mut Walker, t_s: f64| {
+            while walker.t_s < t_s - 1e-9 {
+                walker.step_cued(&level, dt);
+            }
+        };
+        walker.give_cue(Cue::Straight);
+        run_until(&mut walker, 2.0);
+        let at_cue = walker.position.x;
+        run_until(&mut walker, 2.0 + CUE_TIMEOUT_S);
+        walker.give_cue(Cue::StopScan);
+        run_until(&mut walker, 5.0);
+        assert_eq!(walker.speed_mps, 0.0);
+        let (nav, ..) = on_known_floor(&wall_across(clear));
+        let stopped = Vector2::new(5.0 + walker.position.x - at_cue, 5.0);
+        let clearance = nav
+            .chamfer
+            .clearance_at(&nav.gtm, stopped)
+            .expect("on the map");
+        assert!(
+            clearance >= nav.motion_floor(),
+            "wall at x = {clear:.3}: stopped at x = {:.3}, {clearance:.3} m from it (floor {:.3})",
+            stopped.x,
+            nav.motion_floor()
+        );
     }
 
     /// A wall mapped along x at y = 4.725 (cell centres), two cells nearer
