@@ -113,19 +113,18 @@ pub struct NavigatorConfig {
     pub motion_check: bool,
     /// A cue the motion check refuses holds Stop & Scan until the user
     /// model stands still ([`CueGenerator::time_to_rest`]), so that the
-    /// next cue starts from rest; `false` (the default): the next frame may
-    /// cue again (the refused cue then alternates with Stop & Scan frame by
-    /// frame, and the user moves in pulses). Off because, measured on the
-    /// course (seed 1), the hold deadlocks where the user stands within
-    /// the body's radius of a wall: Water fountain -> Entrance ran out of
-    /// time at 0.02 m/s, every turn from rest refused on its second frame
-    /// (the arc's first millimetres cross into a cell one chamfer step
-    /// nearer the wall), held, and given again. Letting the check allow
-    /// one cell nearer ended the deadlock (arrived in 37 s) but Door 2 ->
-    /// Door 1 then met 4 collisions (0 with the hold alone). Measured again
-    /// with the check on interpolated clearance (2026-12-21, course, seed
-    /// 1): 3 of the first 6 runs ran out of time at 0.02-0.06 m/s, every
-    /// turn from rest allowed for a frame and then held.
+    /// next cue starts from rest; `false`: the next frame may cue again
+    /// (the refused cue then alternates with Stop & Scan frame by frame,
+    /// and the user moves in pulses). On by default since turns from rest
+    /// are on the spot (2026-12-22, seed 1, 20 pairs each): course 100 %
+    /// arrived (95 % without), 67.7 cue changes/min (89.5), 0.37 m/s
+    /// (0.44); office 100 % (100 %), 43.1 (53.5), 0.60 m/s (0.62); one
+    /// collision on each building (one on the course without). It was off
+    /// while a turn from rest was an arc: the hold then deadlocked where
+    /// the user stood within the body's radius of a wall (course, Water
+    /// fountain -> Entrance ran out of time at 0.02 m/s, every turn from
+    /// rest refused on its second frame, held, and given again; 3 of 6
+    /// runs so, measured again with the check on interpolated clearance).
     pub hold_refusals: bool,
 }
 
@@ -159,7 +158,7 @@ impl Default for NavigatorConfig {
             gravity_levelling: Some(GravityConfig::default()),
             start_scan_s: 2.0,
             motion_check: true,
-            hold_refusals: false,
+            hold_refusals: true,
         }
     }
 }
