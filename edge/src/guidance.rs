@@ -41,16 +41,28 @@ pub enum StopReason {
     MapUnknownAhead,
     /// No destination set.
     NoGoal,
+    /// The way on turns more than [`SHARP_TURN_RAD`] from where a walking
+    /// user faces: they stop first, and turn on the spot.
+    SharpTurn,
 }
+
+/// A turn this sharp (from the way the body faces to the waypoint) is not
+/// walked as an arc: a walking user is stopped first and turns on the spot,
+/// rad (90 degrees: the waypoint is behind them). Measured reason
+/// (2026-12-22, seed 1, 20 pairs each): both collisions of the batch ended
+/// turns of 120-150 degrees walked as arcs at 0.3 m/s, into a chair and a
+/// sink counter's corner (0.9 m tall) that no frame had mapped.
+pub const SHARP_TURN_RAD: f64 = std::f64::consts::FRAC_PI_2;
 
 impl StopReason {
     /// Every reason (report order).
-    pub const ALL: [StopReason; 5] = [
+    pub const ALL: [StopReason; 6] = [
         StopReason::TrackingLost,
         StopReason::ObstacleAhead,
         StopReason::NoPath,
         StopReason::MapUnknownAhead,
         StopReason::NoGoal,
+        StopReason::SharpTurn,
     ];
 
     /// Words for the log and the phone.
@@ -61,6 +73,7 @@ impl StopReason {
             StopReason::NoPath => "no path to the destination",
             StopReason::MapUnknownAhead => "the way ahead is not yet seen",
             StopReason::NoGoal => "no destination set",
+            StopReason::SharpTurn => "a sharp turn: stop, then turn",
         }
     }
 }

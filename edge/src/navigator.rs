@@ -35,7 +35,9 @@ use crate::body_heading::BodyHeading;
 use crate::building_axes::{HeadingFromWalls, WALL_STEP_PX, head_angular_velocity};
 use crate::camera::Intrinsics;
 use crate::gravity_levelling::{GravityConfig, GravityLevelling};
-use crate::guidance::{CUE_TIMEOUT_S, CueConfig, CueGenerator, StopReason, rotation_to};
+use crate::guidance::{
+    CUE_TIMEOUT_S, CueConfig, CueGenerator, SHARP_TURN_RAD, StopReason, rotation_to,
+};
 use crate::initialisation::GridNormals;
 use crate::mapping::chamfer::ChamferMap;
 use crate::mapping::global_map::GlobalMap;
@@ -287,6 +289,8 @@ pub struct Navigator {
     goal: Option<Vector2<f64>>,
     /// End of the current proximity alert, s.
     alert_until_s: f64,
+    /// End of the stop before a sharp turn, s.
+    sharp_turn_until_s: f64,
     /// Since when the cue has been Straight, and where the user was then.
     straight_since: Option<(f64, Vector2<f64>)>,
     /// A stall to put in the map at the next mapping: where the body stood
@@ -350,6 +354,7 @@ impl Navigator {
             body: BodyHeading::new(),
             goal: None,
             alert_until_s: f64::NEG_INFINITY,
+            sharp_turn_until_s: f64::NEG_INFINITY,
             straight_since: None,
             bump: None,
             bumps: Vec::with_capacity(MAX_BUMPS),
@@ -753,6 +758,9 @@ impl Navigator {
         if t_s < self.alert_until_s {
             return Some(StopReason::ObstacleAhead);
         }
+        if t_s < self.sharp_turn_until_s {
+            return Some(StopReason::SharpTurn);
+        }
         let map = MapView {
             gtm: &self.gtm,
             chamfer: &self.chamfer,
@@ -786,11 +794,21 @@ impl Navigator {
         let facing_blocked = self
             .alert
             .obstacle_ahead(&self.gtm, position, along(heading));
-        out.cue = self.cues.steer_predicted_facing(
-            rotation_to(position, heading, w.at),
-            t_s,
-            facing_blocked,
-        );
+        let theta = rotation_to(position, heading, w.at);
+        let before = self.cues.current();
+        out.cue = self.cues.steer_predicted_facing(theta, t_s, facing_blocked);
+        // A sharp turn starting while the user walks: stop first, until
+        // the user model stands, and then turn on the spot (an arc that
+        // long passes what stands beside the user, below the view).
+        let turning = matches!(out.cue, Cue::TurnLeft | Cue::TurnRight);
+        if turning
+            && before == Cue::Straight
+            && theta.abs() > SHARP_TURN_RAD
+            && self.cues.time_to_rest(t_s) > self.cues.config().reaction_s + MOVING_REST_S
+        {
+            self.sharp_turn_until_s = t_s + self.cues.time_to_rest(t_s);
+            return Some(StopReason::SharpTurn);
+        }
         // Walking on into something close is what the alert is for; turning
         // away from it is not stopped. Straight needs both the way the body
         // faces now and the walking line (the one the user will face once
@@ -1012,6 +1030,10 @@ pub const SAME_BUMP_M: f64 = 0.3;
 /// edge, or where the user entered the band), m: the mapped face of a
 /// straight wall wanders by a fraction of a cell along it.
 pub const MOTION_TOLERANCE_M: f64 = 0.01;
+
+/// A user model that needs longer than its reaction time plus this to
+/// stand still is moving, s.
+pub const MOVING_REST_S: f64 = 0.1;
 
 /// How long a cue is assumed held before a later one can change it, s: the
 /// watchdog's patience ([`CUE_TIMEOUT_S`]), the longest a Straight can be
@@ -1744,6 +1766,58 @@ mod tests {
                 assert_ne!(out.cue, Cue::StopScan, "{:?}", out.stop);
             }
         }
+    }
+
+    #[test]
+    fn a_sharp_turn_while_walking_stops_the_user_first_and_then_turns_on_the_spot() {
+        // Walking Straight toward the goal for 2 s (the user model at 1
+        // m/s), the destination changes to one behind the user: Stop &
+        // Scan (a sharp turn) until the model stands, then the turn, from
+        // rest and so on the spot. Standing, the same goal is a turn at
+        // once.
+        let (mut nav, rgb, depth, pose) = on_known_floor(&[]);
+        nav.set_goal(Vector2::new(15.0, 5.0));
+        let (mut x, mut v, dt) = (5.0, 0.0, 1.0 / 30.0);
+        let walked = |x: f64| {
+            let mut p = pose;
+            p.translation.x = x;
+            p
+        };
+        for f in 0..60 {
+            let t = f as f64 * dt;
+            let out = nav.step(&posed(t, &rgb, &depth, walked(x)));
+            assert_eq!(out.cue, Cue::Straight, "frame {f}");
+            if t >= 0.3 {
+                v = (v + dt).min(1.0);
+            }
+            x += v * dt;
+        }
+        nav.set_goal(Vector2::new(1.0, 5.5));
+        let rest = nav.cues.time_to_rest(2.0);
+        assert!(rest > 0.6, "the model walks: {rest:.2} s to stand");
+        let cues: Vec<_> = (0..60)
+            .map(|f| {
+                let t = 2.0 + f as f64 * dt;
+                let out = nav.step(&posed(t, &rgb, &depth, walked(x)));
+                (t, out.cue, out.stop)
+            })
+            .collect();
+        let stop = (Cue::StopScan, Some(StopReason::SharpTurn));
+        for &(t, cue, why) in &cues {
+            if t < 2.0 + rest - 1e-9 {
+                assert_eq!((cue, why), stop, "at {t:.2} s: {cues:?}");
+            }
+        }
+        let turn = cues
+            .iter()
+            .find(|c| c.1 != Cue::StopScan)
+            .expect("a turn once standing");
+        assert_eq!((turn.1, turn.2), (Cue::TurnLeft, None), "{cues:?}");
+        // Standing: the turn at once.
+        let (mut nav, rgb, depth, pose) = on_known_floor(&[]);
+        nav.set_goal(Vector2::new(1.0, 5.5));
+        let out = nav.step(&posed(0.0, &rgb, &depth, pose));
+        assert_eq!((out.cue, out.stop), (Cue::TurnLeft, None));
     }
 
     #[test]

@@ -42,6 +42,7 @@ pub fn message(said: Said, to: &str) -> Cow<'static, str> {
                 "Way ahead not seen yet, stop and scan slowly".into()
             }
             Some(StopReason::NoGoal) => "No destination set, please stop".into(),
+            Some(StopReason::SharpTurn) => "Sharp turn, stop and then turn".into(),
             None => "Stop and scan".into(),
         },
         Said::VestDown => "Vest disconnected, please stop".into(),
