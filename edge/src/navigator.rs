@@ -1708,6 +1708,36 @@ mod tests {
         assert!(clear_before_wall(6.5, Cue::Straight, Cue::TurnLeft));
     }
 
+    /// `pose` moved to `x` along the building's x axis.
+    fn along_x(pose: Isometry3<f64>, x: f64) -> Isometry3<f64> {
+        let mut p = pose;
+        p.translation.x = x;
+        p
+    }
+
+    /// Steps the navigator for 2 s (from t = 0, at 30 Hz) while the pose
+    /// walks along +x from x = 5 as the user model walks on Straight (0.3 s
+    /// reaction, then 1 m/s^2 up to 1 m/s), asserting Straight on every
+    /// frame; returns where the user stands at 2 s.
+    fn walk_straight_for_two_seconds(
+        nav: &mut Navigator,
+        rgb: &[u8],
+        depth: &[u16],
+        pose: Isometry3<f64>,
+    ) -> f64 {
+        let (mut x, mut v, dt) = (5.0, 0.0, 1.0 / 30.0);
+        for f in 0..60 {
+            let t = f as f64 * dt;
+            let out = nav.step(&posed(t, rgb, depth, along_x(pose, x)));
+            assert_eq!(out.cue, Cue::Straight, "frame {f}");
+            if t >= 0.3 {
+                v = (v + dt).min(1.0);
+            }
+            x += v * dt;
+        }
+        x
+    }
+
     #[test]
     fn the_navigator_stops_a_walking_user_short_of_a_post_the_alert_misses() {
         // Walking Straight toward the goal for 2 s (as the user model
@@ -1724,21 +1754,8 @@ mod tests {
             };
             let (mut nav, rgb, depth, pose) = on_known_floor_with(navigator_with(config), &[]);
             nav.set_goal(Vector2::new(15.0, 5.0));
-            let (mut x, mut v, dt) = (5.0, 0.0, 1.0 / 30.0);
-            let walked = |x: f64| {
-                let mut p = pose;
-                p.translation.x = x;
-                p
-            };
-            for f in 0..60 {
-                let t = f as f64 * dt;
-                let out = nav.step(&posed(t, &rgb, &depth, walked(x)));
-                assert_eq!(out.cue, Cue::Straight, "frame {f}");
-                if t >= 0.3 {
-                    v = (v + dt).min(1.0);
-                }
-                x += v * dt;
-            }
+            let x = walk_straight_for_two_seconds(&mut nav, &rgb, &depth, pose);
+            let walked = |x: f64| along_x(pose, x);
             nav.gtm.begin_update();
             for k in 0..5 {
                 let (i, j) = nav
@@ -1777,21 +1794,9 @@ mod tests {
         // once.
         let (mut nav, rgb, depth, pose) = on_known_floor(&[]);
         nav.set_goal(Vector2::new(15.0, 5.0));
-        let (mut x, mut v, dt) = (5.0, 0.0, 1.0 / 30.0);
-        let walked = |x: f64| {
-            let mut p = pose;
-            p.translation.x = x;
-            p
-        };
-        for f in 0..60 {
-            let t = f as f64 * dt;
-            let out = nav.step(&posed(t, &rgb, &depth, walked(x)));
-            assert_eq!(out.cue, Cue::Straight, "frame {f}");
-            if t >= 0.3 {
-                v = (v + dt).min(1.0);
-            }
-            x += v * dt;
-        }
+        let x = walk_straight_for_two_seconds(&mut nav, &rgb, &depth, pose);
+        let walked = |x: f64| along_x(pose, x);
+        let dt = 1.0 / 30.0;
         nav.set_goal(Vector2::new(1.0, 5.5));
         let rest = nav.cues.time_to_rest(2.0);
         assert!(rest > 0.6, "the model walks: {rest:.2} s to stand");
