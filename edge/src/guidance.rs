@@ -51,7 +51,11 @@ pub enum StopReason {
 /// rad (90 degrees: the waypoint is behind them). Measured reason
 /// (2026-12-22, seed 1, 20 pairs each): both collisions of the batch ended
 /// turns of 120-150 degrees walked as arcs at 0.3 m/s, into a chair and a
-/// sink counter's corner (0.9 m tall) that no frame had mapped.
+/// sink counter's corner (0.9 m tall) that no frame had mapped. The one
+/// into the sink counter began from Straight, and is gone; the one into
+/// the chair began as a flip from a right turn, which this leaves alone
+/// (stopping before flips too deadlocked 4 course runs at its gaps, where
+/// the flips were what moved the user on).
 pub const SHARP_TURN_RAD: f64 = std::f64::consts::FRAC_PI_2;
 
 impl StopReason {

@@ -287,10 +287,9 @@ pub struct Navigator {
     alert: ProximityAlert,
     body: BodyHeading,
     goal: Option<Vector2<f64>>,
-    /// End of the current proximity alert, s.
-    alert_until_s: f64,
-    /// End of the stop before a sharp turn, s.
-    sharp_turn_until_s: f64,
+    /// A held Stop & Scan (a proximity alert, a refused cue, a stall, a
+    /// sharp turn): until when, s, and why ([`Navigator::hold_stop`]).
+    held_stop: (f64, StopReason),
     /// Since when the cue has been Straight, and where the user was then.
     straight_since: Option<(f64, Vector2<f64>)>,
     /// A stall to put in the map at the next mapping: where the body stood
@@ -353,8 +352,7 @@ impl Navigator {
             alert: config.alert(),
             body: BodyHeading::new(),
             goal: None,
-            alert_until_s: f64::NEG_INFINITY,
-            sharp_turn_until_s: f64::NEG_INFINITY,
+            held_stop: (f64::NEG_INFINITY, StopReason::ObstacleAhead),
             straight_since: None,
             bump: None,
             bumps: Vec::with_capacity(MAX_BUMPS),
@@ -576,7 +574,7 @@ impl Navigator {
             && !self.motion_is_clear(frame.t_s, position, heading, out.cue);
         if refused && self.config.hold_refusals {
             let rest = frame.t_s + self.cues.time_to_rest(frame.t_s);
-            self.alert_until_s = self.alert_until_s.max(rest);
+            self.hold_stop(rest, StopReason::ObstacleAhead);
         }
         let stop = stop.or(refused.then_some(StopReason::ObstacleAhead));
         let stop = stop.or_else(|| self.stalled(frame.t_s, position, heading, out.cue));
@@ -755,11 +753,8 @@ impl Navigator {
             out.cue = self.cues.arrive(t_s);
             return None;
         }
-        if t_s < self.alert_until_s {
-            return Some(StopReason::ObstacleAhead);
-        }
-        if t_s < self.sharp_turn_until_s {
-            return Some(StopReason::SharpTurn);
+        if t_s < self.held_stop.0 {
+            return Some(self.held_stop.1);
         }
         let map = MapView {
             gtm: &self.gtm,
@@ -801,13 +796,12 @@ impl Navigator {
         // the user model stands, and then turn on the spot (an arc that
         // long passes what stands beside the user, below the view).
         let turning = matches!(out.cue, Cue::TurnLeft | Cue::TurnRight);
-        if turning
-            && before == Cue::Straight
-            && theta.abs() > SHARP_TURN_RAD
-            && self.cues.time_to_rest(t_s) > self.cues.config().reaction_s + MOVING_REST_S
-        {
-            self.sharp_turn_until_s = t_s + self.cues.time_to_rest(t_s);
-            return Some(StopReason::SharpTurn);
+        if turning && before == Cue::Straight && theta.abs() > SHARP_TURN_RAD {
+            let rest = self.cues.time_to_rest(t_s);
+            if rest > self.cues.config().reaction_s + MOVING_REST_S {
+                self.hold_stop(t_s + rest, StopReason::SharpTurn);
+                return Some(StopReason::SharpTurn);
+            }
         }
         // Walking on into something close is what the alert is for; turning
         // away from it is not stopped. Straight needs both the way the body
@@ -833,7 +827,7 @@ impl Navigator {
                     .alert
                     .obstacle_ahead(&self.gtm, position, along(walking)))
         {
-            self.alert_until_s = t_s + self.config.alert_hold_s;
+            self.hold_stop(t_s + self.config.alert_hold_s, StopReason::ObstacleAhead);
             return Some(StopReason::ObstacleAhead);
         }
         None
@@ -926,7 +920,7 @@ impl Navigator {
             return None;
         }
         self.straight_since = None;
-        self.alert_until_s = t_s + self.config.alert_hold_s;
+        self.hold_stop(t_s + self.config.alert_hold_s, StopReason::ObstacleAhead);
         // Standing within the inflation of what is mapped, the stall is
         // explained by it (the body touches a mapped wall or chair); a bump
         // then would only wall the user in.
@@ -957,6 +951,14 @@ impl Navigator {
             retractable,
             retracted: false,
         });
+    }
+
+    /// Holds Stop & Scan until `until_s` for `reason`; a hold that ends
+    /// later than the one in force replaces it (with its reason).
+    fn hold_stop(&mut self, until_s: f64, reason: StopReason) {
+        if until_s > self.held_stop.0 {
+            self.held_stop = (until_s, reason);
+        }
     }
 
     /// After [`NO_PATH_RETRACT_S`] of "no path", takes back (at the next
