@@ -577,7 +577,15 @@ impl Navigator {
             self.hold_stop(rest, StopReason::ObstacleAhead);
         }
         let stop = stop.or(refused.then_some(StopReason::ObstacleAhead));
-        let stop = stop.or_else(|| self.stalled(frame.t_s, position, heading, out.cue));
+        let stop = match stop {
+            // The stall clock runs on Straight given without a break: a
+            // Straight the checks stopped was not walked.
+            Some(reason) => {
+                self.straight_since = None;
+                Some(reason)
+            }
+            None => self.stalled(frame.t_s, position, heading, out.cue),
+        };
         self.retract_on_no_path(frame.t_s, position, stop);
         if let Some(reason) = stop {
             out.stop = Some(reason);
@@ -893,8 +901,9 @@ impl Navigator {
         self.band_reference_m.unwrap_or(edge) - MOTION_TOLERANCE_M
     }
 
-    /// The stall check: Straight for [`STALL_S`] without moving
-    /// [`STALL_MOVE_M`] means something blocks the way that the map does
+    /// The stall check: Straight for [`STALL_S`] (on every frame: a
+    /// Straight another check turned into Stop & Scan breaks the count)
+    /// without moving [`STALL_MOVE_M`] means something blocks the way that the map does
     /// not show in front (the user stands against it): the cue is Stop &
     /// Scan, held like a proximity alert, never a Straight that goes
     /// nowhere; and, unless the map already blocks where the user stands,
@@ -2051,6 +2060,40 @@ mod tests {
             let (i, j) = nav.gtm.cell_of(p).expect("inside");
             assert!(!nav.gtm.is_obstacle(i, j), "bumped at {p:?}");
         }
+    }
+
+    #[test]
+    fn straight_broken_by_stops_is_no_stall_and_maps_no_touch() {
+        // A user who stands still on known, open floor, the goal ahead:
+        // Straight for 1 s, then a stop another check holds for 0.5 s (as
+        // the motion check's refusals do in a narrow gap), then Straight
+        // again. Straight was given for 1.5 s, but never for 1.5 s on end:
+        // the user stood because they were stopped, and nothing is mapped
+        // ahead of them. (Measured: the course's Door 2 -> Door 1, seed 1,
+        // where such pulses beside a chair put a touch into the only gap on
+        // and the plan went the long way round, to "no path".)
+        let (mut nav, rgb, depth, pose) = on_known_floor(&[]);
+        nav.set_goal(Vector2::new(15.0, 5.0));
+        let mut cues = Vec::new();
+        for f in 0..75 {
+            let t = f as f64 / 30.0;
+            if f == 30 {
+                nav.hold_stop(t + 0.5, StopReason::ObstacleAhead);
+            }
+            let out = nav.step(&posed(t, &rgb, &depth, pose));
+            cues.push((out.cue, out.stop));
+        }
+        assert!(cues[..30].iter().all(|c| c.0 == Cue::Straight), "{cues:?}");
+        assert!(
+            cues[30..45]
+                .iter()
+                .all(|c| *c == (Cue::StopScan, Some(StopReason::ObstacleAhead))),
+            "{cues:?}"
+        );
+        // Straight again, and no stall for 1.5 s after it resumed.
+        assert!(cues[45..].iter().all(|c| c.0 == Cue::Straight), "{cues:?}");
+        let ahead = nav.gtm.cell_of(Vector2::new(5.3, 5.0)).expect("inside");
+        assert!(!nav.gtm.is_obstacle(ahead.0, ahead.1), "a touch was mapped");
     }
 
     #[test]
