@@ -128,6 +128,17 @@ pub struct NavigatorConfig {
     /// rest refused on its second frame, held, and given again; 3 of 6
     /// runs so, measured again with the check on interpolated clearance).
     pub hold_refusals: bool,
+    /// A user the cues have not moved [`STUCK_MOVE_M`] in this long of
+    /// turning and obstacle stops (the start scan and waits for the map
+    /// do not count), s: the plan's next half metre
+    /// ([`PENALTY_ALONG_M`]) is penalised for planning
+    /// ([`PlanningWeights::penalise`]), so that the plan takes another way
+    /// if there is one; `None`: never. Measured reason: on the course
+    /// (Entrance -> Door 2, seed 1) the plan led into the 0.6 m gap
+    /// between a chair and the wall, which the proximity alert does not
+    /// let the body into from where it stood, and the user turned on the
+    /// spot there for 70 s, the gap south of the chair 0.95 m wide.
+    pub penalise_stuck_s: Option<f64>,
 }
 
 impl NavigatorConfig {
@@ -161,6 +172,7 @@ impl Default for NavigatorConfig {
             start_scan_s: 2.0,
             motion_check: true,
             hold_refusals: true,
+            penalise_stuck_s: Some(8.0),
         }
     }
 }
@@ -302,6 +314,14 @@ pub struct Navigator {
     retract: Option<(Vector2<f64>, f64)>,
     /// Since when the plan has found no path, s.
     no_path_since: Option<f64>,
+    /// Where the user stood when the stuck clock started, and how long of
+    /// turns and obstacle stops it has counted since, s
+    /// ([`Navigator::note_stuck`]).
+    stuck: Option<(Vector2<f64>, f64)>,
+    /// A path cell to penalise at the next mapping.
+    penalty: Option<(usize, usize)>,
+    /// The previous frame's time, s.
+    last_t_s: f64,
     /// The previous frame's time, s, and pose: how fast the head turns.
     last_estimate: Option<(f64, Isometry3<f64>)>,
     /// The first scan for a new destination: `Some(None)` until it starts,
@@ -358,6 +378,9 @@ impl Navigator {
             bumps: Vec::with_capacity(MAX_BUMPS),
             retract: None,
             no_path_since: None,
+            stuck: None,
+            penalty: None,
+            last_t_s: f64::NEG_INFINITY,
             last_estimate: None,
             start_scan: None,
             band_reference_m: None,
@@ -372,6 +395,9 @@ impl Navigator {
         self.planned = false;
         self.waypoints.clear();
         self.start_scan = Some(None);
+        self.stuck = None;
+        self.penalty = None;
+        self.weights.clear_penalties(&self.gtm, &self.chamfer);
     }
 
     /// The global map.
@@ -546,6 +572,10 @@ impl Navigator {
         if mapping {
             self.chamfer.update(&self.gtm);
             self.weights.update(&self.gtm, &self.chamfer);
+            if let Some(cell) = self.penalty.take() {
+                self.weights
+                    .penalise(&self.gtm, &self.chamfer, cell, PENALTY_RADIUS_M);
+            }
         }
         let t5 = Instant::now();
         out.times.voxel_map_ms = ms(t1, t2);
@@ -591,6 +621,8 @@ impl Navigator {
             out.stop = Some(reason);
             out.cue = self.cues.stop(frame.t_s);
         }
+        self.note_stuck(frame.t_s, position, out.cue, out.stop);
+        self.last_t_s = frame.t_s;
         let t7 = Instant::now();
         out.times.guidance_ms = ms(t6, t7);
         out.times.mapping_planning_cue_ms = ms(t1, t7);
@@ -1003,9 +1035,50 @@ impl Navigator {
     /// The centre of the path cell `along_m` metres along the path (its end
     /// if shorter).
     fn path_direction_point(&self, along_m: f64) -> Option<Vector2<f64>> {
+        self.path_cell_along(along_m).map(|c| self.gtm.centre(c))
+    }
+
+    /// The path cell `along_m` metres along the path, counted in cells (its
+    /// end if shorter; `None` if the path is the user's cell alone).
+    fn path_cell_along(&self, along_m: f64) -> Option<(usize, usize)> {
         let cells = (along_m / self.gtm.cell_m()).round() as usize;
         let k = cells.min(self.path.len().checked_sub(1)?);
-        (k > 0).then(|| self.gtm.centre(self.path[k]))
+        (k > 0).then(|| self.path[k])
+    }
+
+    /// The stuck clock, once per frame with the cue given: turns and
+    /// obstacle stops (not the start scan or other waits for the map) that
+    /// leave the user within [`STUCK_MOVE_M`] of where the clock started
+    /// add up; after [`NavigatorConfig::penalise_stuck_s`] of them, the
+    /// path's cell [`PENALTY_ALONG_M`] on is penalised at the next mapping
+    /// (the plan then goes another way if there is one; if not, the same
+    /// way, and the clock starts again). No path, lost tracking or
+    /// arrival stops the clock.
+    fn note_stuck(&mut self, t_s: f64, position: Vector2<f64>, cue: Cue, stop: Option<StopReason>) {
+        let Some(limit_s) = self.config.penalise_stuck_s else {
+            return;
+        };
+        let counts = matches!(cue, Cue::TurnLeft | Cue::TurnRight)
+            || stop == Some(StopReason::ObstacleAhead);
+        let ends = cue == Cue::Arrived
+            || matches!(stop, Some(StopReason::NoPath | StopReason::TrackingLost));
+        if ends {
+            self.stuck = None;
+            return;
+        }
+        let (from, mut counted) = self.stuck.unwrap_or((position, 0.0));
+        if (position - from).norm() > STUCK_MOVE_M {
+            self.stuck = Some((position, 0.0));
+            return;
+        }
+        if counts {
+            counted += (t_s - self.last_t_s).clamp(0.0, MAX_STUCK_STEP_S);
+        }
+        self.stuck = Some((from, counted));
+        if counted >= limit_s {
+            self.stuck = None;
+            self.penalty = self.path_cell_along(PENALTY_ALONG_M);
+        }
     }
 }
 
@@ -1021,6 +1094,19 @@ struct Bump {
     /// Whether it was taken back.
     retracted: bool,
 }
+
+/// How far the user must move for the stuck clock to start again, m.
+pub const STUCK_MOVE_M: f64 = 0.3;
+
+/// The most one frame adds to the stuck clock, s (dropped frames).
+const MAX_STUCK_STEP_S: f64 = 0.1;
+
+/// How far along the path a stuck user's penalty is centred, m: past the
+/// body, in the gap it could not be cued into.
+pub const PENALTY_ALONG_M: f64 = 0.5;
+
+/// The radius of a stuck user's penalty, m (0.2 to 0.8 m along the path).
+pub const PENALTY_RADIUS_M: f64 = 0.3;
 
 /// Bumps remembered, at most (the oldest is forgotten).
 pub const MAX_BUMPS: usize = 16;
@@ -2060,6 +2146,62 @@ mod tests {
             let (i, j) = nav.gtm.cell_of(p).expect("inside");
             assert!(!nav.gtm.is_obstacle(i, j), "bumped at {p:?}");
         }
+    }
+
+    #[test]
+    fn a_user_the_cues_cannot_move_on_gets_a_plan_another_way() {
+        // A wall mapped across the floor at x = 5.6 m (y 3-7 m) with a 0.7
+        // m gap at y 4.65-5.35, the goal straight beyond it. The user
+        // stands 0.2 m off the gap's middle, 0.5 m before it, facing it:
+        // the gap's edge is within the proximity alert's reach, so no
+        // Straight comes, and the user stands (as on the course before the
+        // 0.6 m gap beside a chair, Entrance -> Door 2). The plan goes
+        // through the gap; round the wall's ends is about 2.6 m longer.
+        let wall: Vec<Vector2<f64>> = (0..80)
+            .map(|k| Vector2::new(5.6, 3.0 + k as f64 * 0.05))
+            .filter(|p| (p.y - 5.0).abs() > 0.35)
+            .collect();
+        let (mut nav, rgb, depth, _) = on_known_floor(&wall);
+        let pose = world_from_camera(Vector3::new(5.1, 5.2, 1.6), 0.0, 15f64.to_radians(), 0.0);
+        nav.set_goal(Vector2::new(8.0, 5.0));
+        let crossing = |nav: &Navigator| {
+            let c = nav
+                .path
+                .iter()
+                .find(|c| c.0 == 112)
+                .expect("crosses the wall");
+            nav.gtm.centre(*c).y
+        };
+        let mut first = None;
+        let mut cues = Vec::new();
+        let limit = nav.config.penalise_stuck_s.expect("on by default");
+        let frames = ((limit + 1.0) * 30.0) as usize;
+        for f in 0..frames {
+            let t = f as f64 / 30.0;
+            let out = nav.step(&posed(t, &rgb, &depth, pose));
+            cues.push((out.cue, out.stop));
+            first.get_or_insert_with(|| crossing(&nav));
+            if t < limit - 0.1 {
+                assert!(nav.weights.penalties().is_empty(), "at {t} s");
+            }
+        }
+        assert!((first.expect("planned") - 5.0).abs() < 0.35, "{first:?}");
+        assert!(cues.iter().all(|c| c.0 != Cue::Straight), "{cues:?}");
+        // The plan's next half metre was penalised, and the plan now goes
+        // round an end of the wall.
+        assert_eq!(nav.weights.penalties().len(), 1);
+        let ((ci, cj), r) = nav.weights.penalties()[0];
+        let centre = nav.gtm.centre((ci, cj));
+        let user = Vector2::new(5.1, 5.2);
+        assert!(
+            ((centre - user).norm() - PENALTY_ALONG_M).abs() < 0.1,
+            "{centre:?}"
+        );
+        assert!((r as f64 * nav.gtm.cell_m() - PENALTY_RADIUS_M).abs() < 1e-9);
+        assert!((crossing(&nav) - 5.0).abs() > 2.0, "{:?}", nav.path);
+        // A new destination lifts it.
+        nav.set_goal(Vector2::new(8.0, 4.0));
+        assert!(nav.weights.penalties().is_empty());
     }
 
     #[test]

@@ -16,7 +16,12 @@
 //! - plus up to `near_extra` closer than `clearance_m` to an obstacle,
 //!   growing linearly from 0 at `clearance_m` to `near_extra` at the
 //!   inflation radius, so paths keep to the middle of corridors instead of
-//!   grazing walls at the inflation distance.
+//!   grazing walls at the inflation distance;
+//! - plus `penalty_extra` inside a penalised disc ([`PlanningWeights::penalise`]):
+//!   a place on the plan where the cues could not move the user on (a gap
+//!   the proximity alert will not let the body into), so that the plan
+//!   takes another way if there is one. Planning only: the map itself is
+//!   not changed (it is shared with other wearables).
 //!
 //! Frame: the global map's cells.
 
@@ -58,6 +63,9 @@ pub struct WeightConfig {
     pub near_extra: u8,
     /// Weight of unknown cells.
     pub unknown_weight: u8,
+    /// Extra weight inside a penalised disc (40, as `narrow_extra`: a
+    /// 0.7 m disc across a gap costs as much as 28 m of open floor).
+    pub penalty_extra: u8,
 }
 
 impl Default for WeightConfig {
@@ -69,6 +77,7 @@ impl Default for WeightConfig {
             clearance_m: 0.8,
             near_extra: 4,
             unknown_weight: 3,
+            penalty_extra: 40,
         }
     }
 }
@@ -82,7 +91,13 @@ pub struct PlanningWeights {
     clearance_units: u16,
     weights: TiledGrid<u8>,
     changed: Vec<(usize, usize)>,
+    /// Penalised discs (centre cell, radius in cells), oldest first, at
+    /// most [`MAX_PENALTIES`].
+    penalties: Vec<((usize, usize), usize)>,
 }
+
+/// Penalised discs kept; a new one beyond this replaces the oldest.
+pub const MAX_PENALTIES: usize = 8;
 
 impl PlanningWeights {
     /// Weights for a map with no observations yet (every cell unknown).
@@ -95,6 +110,7 @@ impl PlanningWeights {
             clearance_units: units(config.clearance_m),
             weights: TiledGrid::new(gtm.width(), gtm.height(), config.unknown_weight),
             changed: Vec::with_capacity(1 << 14),
+            penalties: Vec::with_capacity(MAX_PENALTIES),
         }
     }
 
@@ -120,7 +136,7 @@ impl PlanningWeights {
             CellState::Unknown => self.config.unknown_weight,
             CellState::NonTraversable => return 0,
         };
-        if d < self.inflation_units {
+        let w = if d < self.inflation_units {
             base + self.config.near_extra + self.config.narrow_extra
         } else if d < self.clearance_units {
             let span = (self.clearance_units - self.inflation_units).max(1) as u32;
@@ -129,6 +145,75 @@ impl PlanningWeights {
             base + extra as u8
         } else {
             base
+        };
+        if self.is_penalised(i, j) {
+            w.saturating_add(self.config.penalty_extra)
+        } else {
+            w
+        }
+    }
+
+    /// Whether a cell lies in a penalised disc.
+    #[inline]
+    fn is_penalised(&self, i: usize, j: usize) -> bool {
+        self.penalties.iter().any(|&((ci, cj), r)| {
+            let (di, dj) = (i.abs_diff(ci), j.abs_diff(cj));
+            di * di + dj * dj <= r * r
+        })
+    }
+
+    /// Penalises the disc of `radius_m` around `centre` (a cell): its cells
+    /// cost `penalty_extra` more from now on, and are added to
+    /// [`changed`](PlanningWeights::changed) (after this frame's
+    /// [`update`](PlanningWeights::update)). Beyond [`MAX_PENALTIES`] discs
+    /// the oldest is lifted.
+    pub fn penalise(
+        &mut self,
+        gtm: &GlobalMap,
+        chamfer: &ChamferMap,
+        centre: (usize, usize),
+        radius_m: f64,
+    ) {
+        let r = (radius_m / gtm.cell_m()).round() as usize;
+        if self.penalties.len() == MAX_PENALTIES {
+            let lifted = self.penalties.remove(0);
+            self.reweigh_disc(gtm, chamfer, lifted);
+        }
+        self.penalties.push((centre, r));
+        self.reweigh_disc(gtm, chamfer, (centre, r));
+    }
+
+    /// Lifts every penalty (a new destination).
+    pub fn clear_penalties(&mut self, gtm: &GlobalMap, chamfer: &ChamferMap) {
+        while let Some(disc) = self.penalties.pop() {
+            self.reweigh_disc(gtm, chamfer, disc);
+        }
+    }
+
+    /// The penalised discs (centre cell, radius in cells).
+    pub fn penalties(&self) -> &[((usize, usize), usize)] {
+        &self.penalties
+    }
+
+    /// Re-weighs the cells of a disc, noting those that changed.
+    fn reweigh_disc(
+        &mut self,
+        gtm: &GlobalMap,
+        chamfer: &ChamferMap,
+        ((ci, cj), r): ((usize, usize), usize),
+    ) {
+        for j in cj.saturating_sub(r)..=(cj + r).min(gtm.height() - 1) {
+            for i in ci.saturating_sub(r)..=(ci + r).min(gtm.width() - 1) {
+                let (di, dj) = (i.abs_diff(ci), j.abs_diff(cj));
+                if di * di + dj * dj > r * r {
+                    continue;
+                }
+                let w = self.weight_of(gtm, chamfer, i, j);
+                if self.weights.get(i, j) != w {
+                    self.weights.set(i, j, w);
+                    self.changed.push((i, j));
+                }
+            }
         }
     }
 
@@ -228,5 +313,46 @@ mod tests {
         assert_eq!(w.weight(5, 60), 3);
         assert!(w.changed().contains(&(44, 40)));
         assert!(w.changed().contains(&(45, 40)));
+    }
+
+    #[test]
+    fn a_penalised_disc_costs_more_until_lifted_and_blocks_nothing_new() {
+        let mut gtm = GlobalMap::new(4.0, 4.0, 0.05, FusionRule::default());
+        let mut w = PlanningWeights::new(WeightConfig::default(), &gtm);
+        let mut chamfer = ChamferMap::new(&gtm, w.needed_chamfer_cells());
+        gtm.begin_update();
+        for _ in 0..10 {
+            gtm.observe(40, 40, gtm.rule().hit);
+        }
+        chamfer.update(&gtm);
+        w.update(&gtm, &chamfer);
+        let before: Vec<u8> = (30..60).map(|i| w.weight(i, 40)).collect();
+        w.update(&gtm, &chamfer);
+        assert!(w.changed().is_empty());
+        // 0.3 m (6 cells) around (50, 40): 44..=56 on that row.
+        w.penalise(&gtm, &chamfer, (50, 40), 0.3);
+        for (k, i) in (30..60).enumerate() {
+            let expected = if before[k] == 0 {
+                0
+            } else if (44..=56).contains(&i) {
+                before[k] + 40
+            } else {
+                before[k]
+            };
+            assert_eq!(w.weight(i, 40), expected, "cell {i}");
+        }
+        assert!(w.is_blocked(40, 40), "an obstacle stays blocked");
+        assert!(w.changed().contains(&(50, 40)) && w.changed().contains(&(50, 46)));
+        assert!(!w.changed().contains(&(50, 47)), "outside the disc");
+        assert_eq!(w.penalties(), &[((50, 40), 6)]);
+        // Beyond MAX_PENALTIES the oldest is lifted.
+        for k in 0..MAX_PENALTIES {
+            w.penalise(&gtm, &chamfer, (10, 10 + 2 * k), 0.05);
+        }
+        assert_eq!(w.penalties().len(), MAX_PENALTIES);
+        assert_eq!(w.weight(50, 40), before[20]);
+        w.clear_penalties(&gtm, &chamfer);
+        assert!(w.penalties().is_empty());
+        assert_eq!(w.weight(10, 10), 3, "unknown again, unpenalised");
     }
 }
