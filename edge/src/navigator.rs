@@ -320,8 +320,6 @@ pub struct Navigator {
     stuck: Option<(Vector2<f64>, f64)>,
     /// A path cell to penalise at the next mapping.
     penalty: Option<(usize, usize)>,
-    /// The previous frame's time, s.
-    last_t_s: f64,
     /// The previous frame's time, s, and pose: how fast the head turns.
     last_estimate: Option<(f64, Isometry3<f64>)>,
     /// The first scan for a new destination: `Some(None)` until it starts,
@@ -380,7 +378,6 @@ impl Navigator {
             no_path_since: None,
             stuck: None,
             penalty: None,
-            last_t_s: f64::NEG_INFINITY,
             last_estimate: None,
             start_scan: None,
             band_reference_m: None,
@@ -475,6 +472,7 @@ impl Navigator {
         }
         // The walls in view keep a tracked heading on the building's axes
         // (not while the head turns fast: see HeadingFromWalls).
+        let since_last_s = self.last_estimate.map(|(t, _)| frame.t_s - t);
         let head = self.last_estimate.and_then(|(t, last)| {
             head_angular_velocity(&last.rotation, &pose.rotation, frame.t_s - t)
         });
@@ -621,8 +619,7 @@ impl Navigator {
             out.stop = Some(reason);
             out.cue = self.cues.stop(frame.t_s);
         }
-        self.note_stuck(frame.t_s, position, out.cue, out.stop);
-        self.last_t_s = frame.t_s;
+        self.note_stuck(since_last_s, position, out.cue, out.stop);
         let t7 = Instant::now();
         out.times.guidance_ms = ms(t6, t7);
         out.times.mapping_planning_cue_ms = ms(t1, t7);
@@ -935,12 +932,12 @@ impl Navigator {
 
     /// The stall check: Straight for [`STALL_S`] (on every frame: a
     /// Straight another check turned into Stop & Scan breaks the count)
-    /// without moving [`STALL_MOVE_M`] means something blocks the way that the map does
-    /// not show in front (the user stands against it): the cue is Stop &
-    /// Scan, held like a proximity alert, never a Straight that goes
-    /// nowhere; and, unless the map already blocks where the user stands,
-    /// the touch goes into the map ([`GlobalMap::bump`]), so that the plan
-    /// leads away from what the body stands against.
+    /// without moving [`STALL_MOVE_M`] means something blocks the way that
+    /// the map does not show in front (the user stands against it): the cue
+    /// is Stop & Scan, held like a proximity alert, never a Straight that
+    /// goes nowhere; and, unless the map already blocks where the user
+    /// stands, the touch goes into the map ([`GlobalMap::bump`]), so that
+    /// the plan leads away from what the body stands against.
     fn stalled(
         &mut self,
         t_s: f64,
@@ -1054,7 +1051,15 @@ impl Navigator {
     /// (the plan then goes another way if there is one; if not, the same
     /// way, and the clock starts again). No path, lost tracking or
     /// arrival stops the clock.
-    fn note_stuck(&mut self, t_s: f64, position: Vector2<f64>, cue: Cue, stop: Option<StopReason>) {
+    /// `since_last_s`: the time since the previous frame, s (`None` on the
+    /// first).
+    fn note_stuck(
+        &mut self,
+        since_last_s: Option<f64>,
+        position: Vector2<f64>,
+        cue: Cue,
+        stop: Option<StopReason>,
+    ) {
         let Some(limit_s) = self.config.penalise_stuck_s else {
             return;
         };
@@ -1072,7 +1077,7 @@ impl Navigator {
             return;
         }
         if counts {
-            counted += (t_s - self.last_t_s).clamp(0.0, MAX_STUCK_STEP_S);
+            counted += since_last_s.map_or(0.0, |dt| dt.clamp(0.0, MAX_STUCK_STEP_S));
         }
         self.stuck = Some((from, counted));
         if counted >= limit_s {
@@ -2201,6 +2206,22 @@ mod tests {
         assert!((crossing(&nav) - 5.0).abs() > 2.0, "{:?}", nav.path);
         // A new destination lifts it.
         nav.set_goal(Vector2::new(8.0, 4.0));
+        assert!(nav.weights.penalties().is_empty());
+    }
+
+    #[test]
+    fn waiting_for_the_map_is_not_being_stuck() {
+        // A camera that sees nothing: Stop & Scan (the way ahead unseen)
+        // for longer than the stuck clock's limit, the user standing. No
+        // penalty: the cues were not trying to move the user on.
+        let (mut nav, k, pose) = navigator();
+        let (rgb, depth) = blank(&k);
+        nav.set_goal(Vector2::new(15.0, 5.0));
+        let limit = nav.config.penalise_stuck_s.expect("on by default");
+        for f in 0..((limit + 2.0) * 30.0) as usize {
+            let out = nav.step(&posed(f as f64 / 30.0, &rgb, &depth, pose));
+            assert_eq!(out.stop, Some(StopReason::MapUnknownAhead), "frame {f}");
+        }
         assert!(nav.weights.penalties().is_empty());
     }
 

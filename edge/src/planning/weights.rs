@@ -63,8 +63,8 @@ pub struct WeightConfig {
     pub near_extra: u8,
     /// Weight of unknown cells.
     pub unknown_weight: u8,
-    /// Extra weight inside a penalised disc (40, as `narrow_extra`: a
-    /// 0.7 m disc across a gap costs as much as 28 m of open floor).
+    /// Extra weight inside a penalised disc (40, as `narrow_extra`: a way
+    /// across a 0.3 m disc costs about 24 m of open floor more).
     pub penalty_extra: u8,
 }
 
@@ -91,9 +91,18 @@ pub struct PlanningWeights {
     clearance_units: u16,
     weights: TiledGrid<u8>,
     changed: Vec<(usize, usize)>,
-    /// Penalised discs (centre cell, radius in cells), oldest first, at
-    /// most [`MAX_PENALTIES`].
-    penalties: Vec<((usize, usize), usize)>,
+    /// Penalised discs, oldest first, at most [`MAX_PENALTIES`].
+    penalties: Vec<Disc>,
+}
+
+/// A disc of cells: its centre cell and radius, cells.
+pub type Disc = ((usize, usize), usize);
+
+/// Whether cell `(i, j)` lies in `disc`.
+#[inline]
+fn in_disc(i: usize, j: usize, ((ci, cj), r): Disc) -> bool {
+    let (di, dj) = (i.abs_diff(ci), j.abs_diff(cj));
+    di * di + dj * dj <= r * r
 }
 
 /// Penalised discs kept; a new one beyond this replaces the oldest.
@@ -156,10 +165,18 @@ impl PlanningWeights {
     /// Whether a cell lies in a penalised disc.
     #[inline]
     fn is_penalised(&self, i: usize, j: usize) -> bool {
-        self.penalties.iter().any(|&((ci, cj), r)| {
-            let (di, dj) = (i.abs_diff(ci), j.abs_diff(cj));
-            di * di + dj * dj <= r * r
-        })
+        self.penalties.iter().any(|&disc| in_disc(i, j, disc))
+    }
+
+    /// Gives a cell the weight it should have, noting it in
+    /// [`changed`](PlanningWeights::changed) if that is a change.
+    #[inline]
+    fn reweigh(&mut self, gtm: &GlobalMap, chamfer: &ChamferMap, i: usize, j: usize) {
+        let w = self.weight_of(gtm, chamfer, i, j);
+        if self.weights.get(i, j) != w {
+            self.weights.set(i, j, w);
+            self.changed.push((i, j));
+        }
     }
 
     /// Penalises the disc of `radius_m` around `centre` (a cell): its cells
@@ -191,27 +208,17 @@ impl PlanningWeights {
     }
 
     /// The penalised discs (centre cell, radius in cells).
-    pub fn penalties(&self) -> &[((usize, usize), usize)] {
+    pub fn penalties(&self) -> &[Disc] {
         &self.penalties
     }
 
     /// Re-weighs the cells of a disc, noting those that changed.
-    fn reweigh_disc(
-        &mut self,
-        gtm: &GlobalMap,
-        chamfer: &ChamferMap,
-        ((ci, cj), r): ((usize, usize), usize),
-    ) {
+    fn reweigh_disc(&mut self, gtm: &GlobalMap, chamfer: &ChamferMap, disc: Disc) {
+        let ((ci, cj), r) = disc;
         for j in cj.saturating_sub(r)..=(cj + r).min(gtm.height() - 1) {
             for i in ci.saturating_sub(r)..=(ci + r).min(gtm.width() - 1) {
-                let (di, dj) = (i.abs_diff(ci), j.abs_diff(cj));
-                if di * di + dj * dj > r * r {
-                    continue;
-                }
-                let w = self.weight_of(gtm, chamfer, i, j);
-                if self.weights.get(i, j) != w {
-                    self.weights.set(i, j, w);
-                    self.changed.push((i, j));
+                if in_disc(i, j, disc) {
+                    self.reweigh(gtm, chamfer, i, j);
                 }
             }
         }
@@ -242,15 +249,12 @@ impl PlanningWeights {
     pub fn update(&mut self, gtm: &GlobalMap, chamfer: &ChamferMap) {
         self.changed.clear();
         for &(i, j) in gtm.changed().iter().chain(chamfer.changed()) {
-            let w = self.weight_of(gtm, chamfer, i, j);
-            if self.weights.get(i, j) != w {
-                self.weights.set(i, j, w);
-                self.changed.push((i, j));
-            }
+            self.reweigh(gtm, chamfer, i, j);
         }
     }
 
-    /// Cells whose weight changed in the last update.
+    /// Cells whose weight changed in the last update, and by penalties
+    /// put or lifted since.
     pub fn changed(&self) -> &[(usize, usize)] {
         &self.changed
     }
