@@ -78,12 +78,15 @@ pub struct NavigatorConfig {
     /// flicker between the alert and a turn.
     pub alert_hold_s: f64,
     /// At most this much D* Lite repair work per frame (open-list entries;
-    /// the user follows the last path meanwhile), or `None`: every repair
-    /// runs to the end. `None` by default: bounded at
-    /// [`PLAN_WORK_PER_FRAME`], the course's closed loop got worse (seed 1,
-    /// 10 pairs, estimated pose: 4 of 10 arrived, 50 collisions, against 7
-    /// and 29 unbounded), though the planning stage's 99th percentile fell
-    /// from 15 to 5 ms.
+    /// the user follows the last path meanwhile, for at most
+    /// [`MAX_REPAIR_FRAMES`] frames), or `None`: every repair runs to the
+    /// end. `None` by default. Measured 2026-12-22 (`trials`, 20 pairs per
+    /// building, seed 1, estimated pose, `--plan-work-per-frame 3000`):
+    /// whole-pipeline p99 per run 15 ms median (21 unbounded), but trips no
+    /// better (course: 20 of 20 arrived, 3 collisions against 1; office:
+    /// time when arrived 43.2 s against 40.9); without the frame limit,
+    /// p99 10.5 ms, but 2 course runs ran out of time and office trips took
+    /// 53.7 s.
     pub plan_work_per_frame: Option<usize>,
     /// Keep the odometry's heading on the building's axes while walking
     /// ([`crate::building_axes`]), or `None`: the odometry's heading as is.
@@ -244,6 +247,10 @@ pub struct NavOutput {
     pub path_m: Option<f64>,
     /// D* Lite expansions this frame.
     pub expanded: usize,
+    /// The D* Lite repair did not finish this frame (it carries on, within
+    /// [`NavigatorConfig::plan_work_per_frame`]): the path is the last
+    /// one, what of it is still walkable.
+    pub repair_pending: bool,
     /// The body's heading the cue was steered by, rad counter-clockwise
     /// from +x (see [`crate::body_heading`]).
     pub body_heading_rad: f64,
@@ -291,6 +298,8 @@ pub struct Navigator {
     weights: PlanningWeights,
     planner: DStarLite,
     planned: bool,
+    /// Frames the current D* Lite repair has run unfinished.
+    repair_frames: usize,
     path: Vec<(usize, usize)>,
     /// The cost of `path` when it was planned, m.
     path_cost_m: Option<f64>,
@@ -363,6 +372,7 @@ impl Navigator {
             weights,
             planner,
             planned: false,
+            repair_frames: 0,
             path: Vec::with_capacity(1 << 14),
             path_cost_m: None,
             waypoints: WaypointSelector::new(config.waypoint),
@@ -529,6 +539,7 @@ impl Navigator {
             path_cost_m: None,
             path_m: None,
             expanded: 0,
+            repair_pending: false,
             body_heading_rad: heading,
             times,
         };
@@ -659,17 +670,23 @@ impl Navigator {
             for &c in self.weights.changed() {
                 self.planner.cell_changed(&self.weights, c);
             }
-            let budget = self.config.plan_work_per_frame.unwrap_or(usize::MAX);
+            let budget = match self.config.plan_work_per_frame {
+                Some(b) if self.repair_frames < MAX_REPAIR_FRAMES => b,
+                _ => usize::MAX,
+            };
             let (stats, done) = self.planner.compute_bounded(&self.weights, budget).ok()?;
             out.expanded = stats.expanded;
             done
         };
         let weights = &self.weights;
         if !done && reuse_path(&mut self.path, start, |i, j| weights.is_blocked(i, j)) {
+            self.repair_frames += 1;
+            out.repair_pending = true;
             out.path_cost_m = self.path_cost_m;
             out.path_m = Some(path_length_cells(&self.path) * self.gtm.cell_m());
             return None;
         }
+        self.repair_frames = 0;
         if !done {
             out.expanded += self.planner.compute(&self.weights).ok()?.expanded;
         }
@@ -1152,6 +1169,12 @@ pub const MOTION_HOLD_S: f64 = CUE_TIMEOUT_S;
 /// frames while the user follows the last path.
 pub const PLAN_WORK_PER_FRAME: usize = 3000;
 
+/// A D* Lite repair left unfinished on this many frames in a row runs to
+/// the end on the next: new map changes on every frame (a walking user's
+/// camera sees new cells on each) can otherwise keep a bounded repair from
+/// ever finishing, and the user would follow an ever older path.
+pub const MAX_REPAIR_FRAMES: usize = 3;
+
 /// How far along the last path the user's cell is looked for, cells.
 pub const REUSE_WINDOW: usize = 40;
 
@@ -1230,6 +1253,19 @@ mod tests {
 
     fn blank(k: &Intrinsics) -> (Vec<u8>, Vec<u16>) {
         (vec![0; 3 * k.pixel_count()], vec![0; k.pixel_count()])
+    }
+
+    /// Steps a navigator on the same frame, posed, 30 times a second.
+    fn stepper<'a>(
+        rgb: &'a [u8],
+        depth: &'a [u16],
+        pose: Isometry3<f64>,
+    ) -> impl FnMut(&mut Navigator) -> NavOutput + 'a {
+        let mut t = 0.0;
+        move |nav| {
+            t += 1.0 / 30.0;
+            nav.step(&posed(t, rgb, depth, pose))
+        }
     }
 
     /// A frame at `t_s` with its pose given (the odometry's output
@@ -1409,19 +1445,7 @@ mod tests {
         nav.config.plan_work_per_frame = Some(PLAN_WORK_PER_FRAME);
         let (rgb, depth) = blank(&k);
         nav.set_goal(Vector2::new(15.0, 5.0));
-        let mut t = 0.0;
-        let mut step = |nav: &mut Navigator| {
-            t += 1.0 / 30.0;
-            nav.step(&NavFrame {
-                t_s: t,
-                rgb: &rgb,
-                depth: &depth,
-                depth_scale: 5000.0,
-                gyro_cur_from_prev: None,
-                accel_mps2: None,
-                pose_override: Some(pose),
-            })
-        };
+        let mut step = stepper(&rgb, &depth, pose);
         let unknown = step(&mut nav).path_cost_m.expect("unknown is passable");
         // Others walked the whole level: free floor in the shared map.
         let rule = *nav.global_map().rule();
@@ -1431,8 +1455,6 @@ mod tests {
             tile
         };
         assert!(nav.merge_shared(&floor(0)) > 0 && nav.merge_shared(&floor(1)) > 0);
-        // The repair of so many cells takes a few frames' planning budgets
-        // (the last path is followed meanwhile).
         let first = step(&mut nav);
         // The repair is more than a frame's budget: meanwhile the last path
         // (and its cost) is followed.
@@ -1460,6 +1482,36 @@ mod tests {
         assert!(!nav.global_map().is_obstacle(200, 100));
         let through = settle(&mut nav).expect("not blocked");
         assert!(through >= known && through < unknown, "{through:.2}");
+    }
+
+    #[test]
+    fn a_bounded_repair_left_unfinished_for_long_runs_to_the_end() {
+        use wayfinder_api::map_tiles::{Tile, TileId};
+        let (mut nav, k, pose) = navigator();
+        let budget = 20;
+        nav.config.plan_work_per_frame = Some(budget);
+        let (rgb, depth) = blank(&k);
+        nav.set_goal(Vector2::new(15.0, 5.0));
+        let mut step = stepper(&rgb, &depth, pose);
+        let unknown = step(&mut nav).path_cost_m.expect("unknown is passable");
+        let mut floor = Tile::unknown(TileId { tx: 0, ty: 0 });
+        floor.cells.fill(nav.global_map().rule().min);
+        assert!(nav.merge_shared(&floor) > 0);
+        // The repair needs 9 budgets: the last path is followed on
+        // MAX_REPAIR_FRAMES frames (8 without the limit), then the repair
+        // runs to the end.
+        let mut pending = 0;
+        let finished = loop {
+            let out = step(&mut nav);
+            if !out.repair_pending {
+                break out;
+            }
+            assert!(out.expanded <= budget, "{}", out.expanded);
+            assert_eq!(out.path_cost_m, Some(unknown), "the last path's cost");
+            pending += 1;
+        };
+        assert_eq!(pending, MAX_REPAIR_FRAMES);
+        assert!(finished.path_cost_m.expect("a plan") < unknown);
     }
 
     #[test]

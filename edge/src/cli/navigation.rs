@@ -76,7 +76,8 @@ pub struct SimulateArgs {
     /// JSON report.
     #[arg(long)]
     report: Option<PathBuf>,
-    /// Picture of the final map, the walk and the waypoints (PNG, one pixel per cell).
+    /// Picture of the final map, the walk, the waypoints and the map's errors against
+    /// the ground truth (PNG, one pixel per cell).
     #[arg(long)]
     map: Option<PathBuf>,
     /// Pose source.
@@ -106,6 +107,9 @@ pub struct SimulateArgs {
     /// Faults to inject.
     #[command(flatten)]
     faults: FaultArgs,
+    /// How the pipeline plans.
+    #[command(flatten)]
+    planning: PlanningArgs,
     /// Send the cues to a haptic vest on this serial port (e.g. /dev/ttyACM0, or a `vest-emulator --pty`); the walk then runs in real time, and while the vest is not connected the walker gets Stop & Scan.
     #[arg(long)]
     vest: Option<String>,
@@ -129,6 +133,27 @@ pub struct FaultArgs {
     /// Length of the blurred burst, s.
     #[arg(long, default_value_t = 1.0)]
     blur_s: f64,
+}
+
+/// Planning settings of the pipeline (`simulate`, `trials`).
+#[derive(Debug, Clone, Args)]
+pub struct PlanningArgs {
+    /// At most this much D* Lite repair work per frame (open-list entries;
+    /// the user follows the last path meanwhile, for at most 3 frames); 0:
+    /// every repair runs to the end. Default: the pipeline's default.
+    #[arg(long)]
+    plan_work_per_frame: Option<usize>,
+}
+
+impl PlanningArgs {
+    /// The pipeline's settings with these applied.
+    pub fn navigator(&self) -> crate::navigator::NavigatorConfig {
+        let mut c = crate::navigator::NavigatorConfig::default();
+        if let Some(work) = self.plan_work_per_frame {
+            c.plan_work_per_frame = (work > 0).then_some(work);
+        }
+        c
+    }
 }
 
 impl FaultArgs {
@@ -304,6 +329,7 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
         guide: a.guide.into(),
         keep_trace: a.map.is_some() || a.report.is_some(),
         faults: a.faults.faults(),
+        navigator: a.planning.navigator(),
         ..SimulateOptions::default()
     };
     let bar = (!a.quiet).then(|| {
@@ -455,7 +481,10 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     if let (Some(path), Some(nav)) = (&a.map, &sim.navigator) {
-        closed_loop::map_picture(nav, &r.trace, Vector2::from(from.at), Vector2::from(to.at))
+        let mut picture =
+            closed_loop::map_picture(nav, &r.trace, Vector2::from(from.at), Vector2::from(to.at));
+        closed_loop::mark_map_errors(&mut picture, &level, nav.global_map(), &r.trace);
+        picture
             .save(path)
             .with_context(|| format!("cannot write {}", path.display()))?;
     }

@@ -14,7 +14,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use nalgebra::Vector2;
 
-use super::navigation::{GuideArg, PoseArg};
+use super::navigation::{GuideArg, PlanningArgs, PoseArg};
 use super::{level_scene, load_building};
 use crate::sim::closed_loop::{self, PoseSource, SimulateOptions};
 use crate::sim::trials::{self, TrialRow, TrialSpec};
@@ -51,6 +51,9 @@ pub struct TrialsArgs {
     /// run collided or stopped.
     #[arg(long)]
     reports: bool,
+    /// How the pipeline plans.
+    #[command(flatten)]
+    planning: PlanningArgs,
 }
 
 /// Runs the batch.
@@ -110,6 +113,7 @@ pub fn trials(a: TrialsArgs) -> Result<()> {
         let mut finished = 0usize;
         let base = SimulateOptions {
             keep_trace: a.maps || a.reports,
+            navigator: a.planning.navigator(),
             ..SimulateOptions::default()
         };
         let slug = |s: &str| -> String {
@@ -172,14 +176,19 @@ pub fn trials(a: TrialsArgs) -> Result<()> {
                             )
                         {
                             let png = name("map", "png");
-                            if let Err(e) = closed_loop::map_picture(
+                            let mut picture = closed_loop::map_picture(
                                 nav,
                                 &sim.report.trace,
                                 Vector2::from(from.at),
                                 Vector2::from(to.at),
-                            )
-                            .save(&png)
-                            {
+                            );
+                            closed_loop::mark_map_errors(
+                                &mut picture,
+                                &level,
+                                nav.global_map(),
+                                &sim.report.trace,
+                            );
+                            if let Err(e) = picture.save(&png) {
                                 eprintln!("cannot write {}: {e}", png.display());
                             }
                         }

@@ -630,6 +630,7 @@ mod tests {
             path_cost_m: None,
             path_m: None,
             expanded: 0,
+            repair_pending: false,
             body_heading_rad: 0.0,
             times: NavTimes::default(),
         }

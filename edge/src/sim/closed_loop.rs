@@ -30,6 +30,7 @@ use crate::camera::Intrinsics;
 use crate::gravity_levelling::mean_between;
 use crate::guidance::{CUE_TIMEOUT_S, StopReason, watchdog};
 use crate::initialisation::{InitConfig, InitInput, initialise, mean};
+use crate::mapping::global_map::GlobalMap;
 use crate::navigator::{NavFrame, NavOutput, NavTimes, Navigator, NavigatorConfig, camera_heading};
 use crate::odometry::{TrackingState, integrate_gyro};
 use crate::planning::proximity::ALERT_HALF_WIDTH;
@@ -304,6 +305,9 @@ pub struct SimulationReport {
     pub stages_p99_ms: StageTimes,
     /// D* Lite expansions per frame.
     pub planner_expansions: Quantiles,
+    /// Frames on which a bounded D* Lite repair was unfinished and the
+    /// last path was followed ([`NavOutput::repair_pending`]).
+    pub repair_pending_frames: usize,
     /// Changes of cue.
     pub cue_changes: usize,
     /// Cue changes per minute.
@@ -461,6 +465,7 @@ pub fn simulate(
     let mut lost = 0usize;
     let mut times: Vec<NavTimes> = Vec::new();
     let mut expansions = Vec::new();
+    let mut repair_pending = 0usize;
     let mut trace = Vec::new();
     // Where the walker was at each processed frame (map quality is judged
     // along it, with or without the trace).
@@ -639,6 +644,7 @@ pub fn simulate(
                     }
                     times.push(out.times);
                     expansions.push(out.expanded as f64);
+                    repair_pending += usize::from(out.repair_pending);
                     if last_cue != Some(out.cue) {
                         if last_cue.is_some() {
                             cue_changes += 1;
@@ -824,9 +830,9 @@ pub fn simulate(
     let final_pose_error_m = last_out.map_or(0.0, |o| {
         (o.pose.translation.vector - walker.camera_pose().translation.vector).norm()
     });
-    let map_quality = nav
-        .as_ref()
-        .map_or(MapQuality::default(), |n| map_quality(level, n, &walked));
+    let map_quality = nav.as_ref().map_or(MapQuality::default(), |n| {
+        map_quality(level, n.global_map(), &walked)
+    });
     let report = SimulationReport {
         building: building_name.to_string(),
         from: from.0.to_string(),
@@ -863,6 +869,7 @@ pub fn simulate(
         stages_ms,
         stages_p99_ms,
         planner_expansions: Quantiles::of(&expansions),
+        repair_pending_frames: repair_pending,
         cue_changes,
         cue_changes_per_min: if time_s > 0.0 {
             cue_changes as f64 / (time_s / 60.0)
@@ -885,9 +892,32 @@ pub fn simulate(
     })
 }
 
-/// Scores the final map against the ground-truth occupancy grid.
-pub fn map_quality(level: &LevelScene, nav: &Navigator, walked: &[Vector2<f64>]) -> MapQuality {
-    let gtm = nav.global_map();
+/// How the final map did on one cell of the ground truth near the walked
+/// path (see [`MapQuality`] for which cells are judged).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CellJudgement {
+    /// An obstacle's surface cell the map marks non-traversable (within
+    /// one cell).
+    Found,
+    /// An obstacle's surface cell the camera saw, not marked.
+    Missed,
+    /// An obstacle's surface cell the camera never saw.
+    Unseen,
+    /// A free cell the map has classified, and not as an obstacle.
+    Free,
+    /// A free cell the map marks non-traversable.
+    FreeMarkedOccupied,
+}
+
+/// Judges the final map against the ground-truth occupancy grid, cell by
+/// cell within 3 m of the walked path: `judged(i, j, judgement)` for each
+/// judged cell of the map's grid.
+pub fn judge_map(
+    level: &LevelScene,
+    gtm: &GlobalMap,
+    walked: &[Vector2<f64>],
+    mut judged: impl FnMut(usize, usize, CellJudgement),
+) {
     let cell = gtm.cell_m();
     let truth = OccupancyGrid::of_level(level, cell, (0.1, 1.8));
     // Cells within 3 m of the walked path.
@@ -932,8 +962,6 @@ pub fn map_quality(level: &LevelScene, nav: &Navigator, walked: &[Vector2<f64>])
             && (j as usize) < gtm.height()
             && gtm.log_odds(i as usize, j as usize) != 0
     };
-    let mut q = MapQuality::default();
-    let (mut found, mut false_occ) = (0usize, 0usize);
     for j in 0..gtm.height() as i64 {
         for i in 0..gtm.width() as i64 {
             if !near[j as usize * gtm.width() + i as usize] {
@@ -942,30 +970,53 @@ pub fn map_quality(level: &LevelScene, nav: &Navigator, walked: &[Vector2<f64>])
             let around = |f: &dyn Fn(i64, i64) -> bool, d: i64| {
                 (-d..=d).any(|b| (-d..=d).any(|a| f(i + a, j + b)))
             };
-            if occupied(i, j) {
+            let judgement = if occupied(i, j) {
                 let surface = [(1, 0), (-1, 0), (0, 1), (0, -1)]
                     .iter()
                     .any(|&(a, b)| !occupied(i + a, j + b));
-                if surface {
-                    if !around(&seen, 1) {
-                        q.obstacle_cells_unseen += 1;
-                        continue;
-                    }
-                    q.obstacle_cells += 1;
-                    if around(&marked, 1) {
-                        found += 1;
-                    }
+                if !surface {
+                    continue;
+                }
+                if !around(&seen, 1) {
+                    CellJudgement::Unseen
+                } else if around(&marked, 1) {
+                    CellJudgement::Found
+                } else {
+                    CellJudgement::Missed
                 }
             } else if !around(&occupied, 1)
                 && gtm.state(i as usize, j as usize) != CellState::Unknown
             {
-                q.free_cells += 1;
                 if marked(i, j) {
-                    false_occ += 1;
+                    CellJudgement::FreeMarkedOccupied
+                } else {
+                    CellJudgement::Free
                 }
-            }
+            } else {
+                continue;
+            };
+            judged(i as usize, j as usize, judgement);
         }
     }
+}
+
+/// Scores the final map against the ground-truth occupancy grid.
+pub fn map_quality(level: &LevelScene, gtm: &GlobalMap, walked: &[Vector2<f64>]) -> MapQuality {
+    let mut q = MapQuality::default();
+    let (mut found, mut false_occ) = (0usize, 0usize);
+    judge_map(level, gtm, walked, |_, _, judgement| match judgement {
+        CellJudgement::Found => {
+            q.obstacle_cells += 1;
+            found += 1;
+        }
+        CellJudgement::Missed => q.obstacle_cells += 1,
+        CellJudgement::Unseen => q.obstacle_cells_unseen += 1,
+        CellJudgement::Free => q.free_cells += 1,
+        CellJudgement::FreeMarkedOccupied => {
+            q.free_cells += 1;
+            false_occ += 1;
+        }
+    });
     q.obstacle_found = if q.obstacle_cells > 0 {
         found as f64 / q.obstacle_cells as f64
     } else {
@@ -977,6 +1028,30 @@ pub fn map_quality(level: &LevelScene, nav: &Navigator, walked: &[Vector2<f64>])
         0.0
     };
     q
+}
+
+/// Paints the map's errors against the ground truth onto a
+/// [`map_picture`] of the same map: obstacle surface cells seen but not
+/// marked red, free cells marked as obstacles magenta (the cells
+/// [`map_quality`] counts against the map).
+pub fn mark_map_errors(
+    picture: &mut image::RgbImage,
+    level: &LevelScene,
+    gtm: &GlobalMap,
+    trace: &[TraceFrame],
+) {
+    let walked: Vec<Vector2<f64>> = trace.iter().map(|f| Vector2::from(f.truth)).collect();
+    let h = picture.height();
+    judge_map(level, gtm, &walked, |i, j, judgement| {
+        let colour = match judgement {
+            CellJudgement::Missed => [230, 30, 30],
+            CellJudgement::FreeMarkedOccupied => [230, 0, 230],
+            _ => return,
+        };
+        if (i as u32) < picture.width() && (j as u32) < h {
+            picture.put_pixel(i as u32, h - 1 - j as u32, image::Rgb(colour));
+        }
+    });
 }
 
 /// The baseline of Section 4.1: a walker with a long cane, who knows the
@@ -1134,6 +1209,96 @@ pub fn map_picture(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The map of a walk along y = 1 m past a 1 m box at (4-5, 2-3): its
+    /// south face marked, its north face seen only as the floor beyond it,
+    /// its west and east faces never seen; one floor cell seen free and one
+    /// marked as an obstacle.
+    fn judged_box() -> (LevelScene, GlobalMap, Vec<Vector2<f64>>) {
+        let b = wayfinder_api::building::Building::from_json(
+            &serde_json::json!({
+                "format": "wayfinder-building/1", "name": "T", "origin": {"lat": 0.0, "lon": 0.0}, "north_deg": 0.0,
+                "levels": [{ "level": 0, "size": [10.0, 6.0], "ceiling": 2.5, "walls": [],
+                  "clutter": [{ "label": "box", "min": [4.0, 2.0, 0.0], "max": [5.0, 3.0, 1.0] }] }],
+                "pois": []
+            })
+            .to_string(),
+        )
+        .expect("valid");
+        let level = LevelScene::new(&b.levels[0]);
+        let mut gtm = GlobalMap::new(10.0, 6.0, 0.05, wayfinder_api::FusionRule::default());
+        let rule = *gtm.rule();
+        for i in 80..100 {
+            gtm.observe(i, 40, rule.max); // south face
+            gtm.observe(i, 60, rule.min); // floor north of the box
+        }
+        gtm.observe(40, 20, rule.min); // floor at (2, 1)
+        gtm.observe(140, 20, rule.max); // floor at (7, 1), marked
+        let walked = (10..=90)
+            .map(|k| Vector2::new(0.1 * k as f64, 1.0))
+            .collect();
+        (level, gtm, walked)
+    }
+
+    #[test]
+    fn the_map_is_judged_cell_by_cell_against_the_ground_truth() {
+        let (level, gtm, walked) = judged_box();
+        let mut judged = std::collections::HashMap::new();
+        judge_map(&level, &gtm, &walked, |i, j, k| {
+            judged.insert((i, j), k);
+        });
+        assert_eq!(judged.get(&(90, 40)), Some(&CellJudgement::Found));
+        assert_eq!(judged.get(&(90, 59)), Some(&CellJudgement::Missed));
+        assert_eq!(judged.get(&(80, 50)), Some(&CellJudgement::Unseen));
+        assert_eq!(judged.get(&(40, 20)), Some(&CellJudgement::Free));
+        assert_eq!(
+            judged.get(&(140, 20)),
+            Some(&CellJudgement::FreeMarkedOccupied)
+        );
+        assert_eq!(judged.get(&(90, 50)), None, "inside the box: not a face");
+        assert_eq!(judged.get(&(90, 60)), None, "next to a face: neither");
+        // Faces: the south row (20 cells) and the west and east cells next
+        // to it (within a cell of a mark) found; the north row (20) missed;
+        // the rest of the west and east faces (17 cells each) unseen.
+        let q = map_quality(&level, &gtm, &walked);
+        assert_eq!((q.obstacle_cells, q.obstacle_cells_unseen), (42, 34));
+        assert!(
+            (q.obstacle_found - 22.0 / 42.0).abs() < 1e-12,
+            "{}",
+            q.obstacle_found
+        );
+        assert_eq!(q.free_cells, 2);
+        assert!((q.free_marked_occupied - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_map_picture_shows_missed_faces_and_false_obstacles() {
+        let (level, gtm, walked) = judged_box();
+        let trace: Vec<TraceFrame> = walked
+            .iter()
+            .map(|p| TraceFrame {
+                t_s: 0.0,
+                truth: [p.x, p.y],
+                estimate: [p.x, p.y],
+                cue: Cue::Straight,
+                stop: None,
+                waypoint: None,
+                heading_error_deg: None,
+                body_heading_error_deg: None,
+                tracking: TrackingState::Ok,
+                collisions: None,
+                straight_toward_obstacle: false,
+            })
+            .collect();
+        let (w, h) = (gtm.width() as u32, gtm.height() as u32);
+        let mut picture = image::RgbImage::new(w, h);
+        mark_map_errors(&mut picture, &level, &gtm, &trace);
+        let at = |i: u32, j: u32| picture.get_pixel(i, h - 1 - j).0;
+        assert_eq!(at(90, 59), [230, 30, 30], "missed face red");
+        assert_eq!(at(140, 20), [230, 0, 230], "false obstacle magenta");
+        assert_eq!(at(90, 40), [0, 0, 0], "found face untouched");
+        assert_eq!(at(80, 50), [0, 0, 0], "unseen face untouched");
+    }
 
     /// Walks one of the built-in samples from one POI to another.
     fn walk_sample(
