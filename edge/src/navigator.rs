@@ -1166,7 +1166,8 @@ pub const MOTION_HOLD_S: f64 = CUE_TIMEOUT_S;
 /// A budget for [`NavigatorConfig::plan_work_per_frame`]: open-list entries
 /// a D* Lite repair may take per frame (expanded or dropped as stale; about
 /// 1 us each on this VM); a repair that needs more carries on over the next
-/// frames while the user follows the last path.
+/// frames (at most [`MAX_REPAIR_FRAMES`]) while the user follows the last
+/// path.
 pub const PLAN_WORK_PER_FRAME: usize = 3000;
 
 /// A D* Lite repair left unfinished on this many frames in a row runs to
