@@ -574,10 +574,61 @@ fn trials_run_every_pair_summarise_them_and_resume() {
             .count(),
         2
     );
+    for r in &rows {
+        assert!(
+            r["plan_work_per_frame"].is_null(),
+            "unbounded by default: {r}"
+        );
+    }
+    // Resumed with another planning budget, the rows would not be one
+    // pipeline's: refused, nothing appended.
+    assert_one_line_error(
+        &[&args[..], &["--plan-work-per-frame", "1"]].concat(),
+        "holds runs made with --plan-work-per-frame 0",
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("trials.jsonl"))
+            .expect("rows")
+            .lines()
+            .count(),
+        2
+    );
     assert_one_line_error(
         &["trials", "--pairs", "0"],
         "--pairs and --seeds must be at least 1",
     );
+    // One of the trips with a tiny repair budget: the report says so and
+    // counts the frames the last path was followed; the map picture is one
+    // pixel per 5 cm cell of the 16.2 m x 13.8 m course.
+    let report = dir.path().join("report.json");
+    let map = dir.path().join("map.png");
+    let (ok, stdout, stderr) = run(&[
+        "simulate",
+        "--building",
+        file.to_str().expect("utf-8"),
+        "--from",
+        "Exit door",
+        "--to",
+        "Door 2",
+        "--quiet",
+        "--plan-work-per-frame",
+        "1",
+        "--report",
+        report.to_str().expect("utf-8"),
+        "--map",
+        map.to_str().expect("utf-8"),
+    ]);
+    assert!(ok, "{stdout}\n{stderr}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).expect("report")).expect("json");
+    assert_eq!(r["plan_work_per_frame"], 1);
+    let pending = r["repair_pending_frames"].as_u64().expect("counted");
+    assert!(
+        pending > 0 && pending < r["frames"].as_u64().expect("frames"),
+        "{pending}"
+    );
+    let picture = image::open(&map).expect("a PNG");
+    assert_eq!((picture.width(), picture.height()), (324, 276));
 }
 
 #[test]

@@ -65,6 +65,21 @@ pub fn trials(a: TrialsArgs) -> Result<()> {
         .with_context(|| format!("cannot create {}", a.out.display()))?;
     let jsonl = a.out.join("trials.jsonl");
     let mut rows = read_rows(&jsonl)?;
+    let navigator = a.planning.navigator();
+    // Resuming adds runs to the same summary: they must be the same pipeline.
+    if let Some(r) = rows
+        .iter()
+        .find(|r| r.plan_work_per_frame != navigator.plan_work_per_frame)
+    {
+        bail!(
+            "{} holds runs made with --plan-work-per-frame {} ({} -> {}), this batch plans with {}: use another --out",
+            jsonl.display(),
+            r.plan_work_per_frame.unwrap_or(0),
+            r.spec.from,
+            r.spec.to,
+            navigator.plan_work_per_frame.unwrap_or(0)
+        );
+    }
     let jobs = a.jobs.unwrap_or_else(|| {
         std::thread::available_parallelism()
             .map(|n| n.get())
@@ -113,7 +128,7 @@ pub fn trials(a: TrialsArgs) -> Result<()> {
         let mut finished = 0usize;
         let base = SimulateOptions {
             keep_trace: a.maps || a.reports,
-            navigator: a.planning.navigator(),
+            navigator,
             ..SimulateOptions::default()
         };
         let slug = |s: &str| -> String {

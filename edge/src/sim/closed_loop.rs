@@ -244,6 +244,9 @@ pub struct SimulationReport {
     pub pose: PoseSource,
     /// Guide.
     pub guide: Guide,
+    /// The D* Lite repair budget per frame the pipeline ran with
+    /// ([`NavigatorConfig::plan_work_per_frame`]; `None`: unbounded).
+    pub plan_work_per_frame: Option<usize>,
     /// The system said Arrived with the walker truly within 0.5 m of the
     /// goal (cane: the walker reached 0.5 m of it).
     pub arrived: bool,
@@ -840,6 +843,7 @@ pub fn simulate(
         seed: opts.seed,
         pose: opts.pose,
         guide: opts.guide,
+        plan_work_per_frame: opts.navigator.plan_work_per_frame,
         arrived,
         final_distance_m,
         collisions: walker.collisions,

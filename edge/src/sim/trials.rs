@@ -44,6 +44,10 @@ pub struct TrialRow {
     /// The trial.
     #[serde(flatten)]
     pub spec: TrialSpec,
+    /// The D* Lite repair budget per frame (`None`: unbounded; rows
+    /// written before it was recorded had none).
+    #[serde(default)]
+    pub plan_work_per_frame: Option<usize>,
     /// Said Arrived (cane: reached) within 0.5 m of the goal.
     pub arrived: bool,
     /// Why the run ended.
@@ -100,6 +104,7 @@ impl TrialRow {
         TrialRow {
             building: r.building.clone(),
             spec,
+            plan_work_per_frame: r.plan_work_per_frame,
             arrived: r.arrived,
             ended: r.ended.clone(),
             final_distance_m: r.final_distance_m,
@@ -407,6 +412,7 @@ mod tests {
                 guide,
                 pose: PoseSource::Estimated,
             },
+            plan_work_per_frame: None,
             arrived,
             ended: "arrived".into(),
             final_distance_m: 0.2,
