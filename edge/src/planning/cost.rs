@@ -87,6 +87,36 @@ impl Cost {
     }
 }
 
+/// `sqrt 2` in units of `2^-64`, rounded to the nearest: 0.5 units out at
+/// most.
+const SQRT_2_FIXED: i128 = 26_087_635_650_665_564_425;
+
+/// A cost's value as one integer, `a 2^64 + b round(sqrt 2 2^64)`, which
+/// orders as the costs do and compares in one integer comparison (the open
+/// list of D* Lite compares keys on every push and pop).
+///
+/// Exact, not rounded, for every finite cost within [`MAX_COEFFICIENT`]:
+/// two costs' coefficients differ by `da`, `db` under `2^31`, so a nonzero
+/// `d = da + db sqrt 2` is at least `1 / |da - db sqrt 2| > 2^-33.3` away
+/// from zero (`|da^2 - 2 db^2| >= 1`), while the key's `sqrt 2` is at most
+/// `2^-65` out, `|db| 2^-65 < 2^-34` on the difference: the sign of the
+/// keys' difference is the sign of `d`, and equal keys are equal costs.
+/// Infinity is the largest key.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct SortKey(i128);
+
+impl Cost {
+    /// This cost's [`SortKey`].
+    #[inline]
+    pub fn sort_key(self) -> SortKey {
+        if self.is_infinite() {
+            SortKey(i128::MAX)
+        } else {
+            SortKey(((self.a as i128) << 64) + self.b as i128 * SQRT_2_FIXED)
+        }
+    }
+}
+
 impl Ord for Cost {
     #[inline]
     fn cmp(&self, other: &Cost) -> Ordering {
@@ -148,7 +178,52 @@ mod tests {
         assert_eq!(Cost::octile(3, -5), Cost::new(2, 3));
     }
 
+    #[test]
+    fn sort_keys_order_the_nearest_ties_within_the_coefficients_exactly() {
+        // Pell pairs h^2 - 2 p^2 = +-1: h and p sqrt 2 are the nearest
+        // integer and sqrt 2 multiple there are at that size (1 / (2 h)
+        // apart); the largest below MAX_COEFFICIENT is 768398401, 3e-10
+        // apart.
+        let (mut h, mut p) = (1i64, 1i64);
+        let mut pairs = 0;
+        while h < MAX_COEFFICIENT {
+            let (x, y) = (Cost::new(h, 0), Cost::new(0, p));
+            assert_eq!(
+                x.sort_key().cmp(&y.sort_key()),
+                x.cmp(&y),
+                "{h} vs {p} sqrt 2"
+            );
+            // The same tie a step apart: h + 1 against 1 + p sqrt 2.
+            let (x1, y1) = (Cost::new(h, 1), Cost::new(1, p));
+            assert_eq!(x1.sort_key().cmp(&y1.sort_key()), x1.cmp(&y1));
+            (h, p) = (h + 2 * p, h + p);
+            pairs += 1;
+        }
+        assert_eq!(pairs, 24, "Pell pairs up to 2^30");
+        assert!(
+            Cost::INFINITY.sort_key()
+                > Cost::new(MAX_COEFFICIENT - 1, MAX_COEFFICIENT - 1).sort_key()
+        );
+        assert!(Cost::new(-5, 0).sort_key() < Cost::ZERO.sort_key());
+    }
+
     proptest! {
+        #[test]
+        fn sort_keys_order_as_the_costs_do(
+            a1 in -(MAX_COEFFICIENT - 1)..MAX_COEFFICIENT, b1 in -(MAX_COEFFICIENT - 1)..MAX_COEFFICIENT,
+            da in -1000i64..1000, db in -1000i64..1000,
+        ) {
+            // Near neighbours as well as far ones: keys of nearby costs are
+            // where a rounded key would go wrong.
+            let x = Cost::new(a1, b1);
+            let y = Cost::new(
+                (a1 + da).clamp(-(MAX_COEFFICIENT - 1), MAX_COEFFICIENT - 1),
+                (b1 + db).clamp(-(MAX_COEFFICIENT - 1), MAX_COEFFICIENT - 1),
+            );
+            prop_assert_eq!(x.sort_key().cmp(&y.sort_key()), x.cmp(&y));
+            prop_assert_eq!(x.sort_key() == y.sort_key(), x == y);
+        }
+
         #[test]
         fn order_agrees_with_the_real_values(
             a1 in -100_000i64..100_000, b1 in -100_000i64..100_000,

@@ -18,7 +18,9 @@
 //! consistent is skipped when it reaches the top, and a cell whose key
 //! changed is pushed again; the smallest entry of a cell is never larger than
 //! its true key, which is all the algorithm needs. Ties break on
-//! `(k1, k2, cell index)`, so results are deterministic.
+//! `(k1, k2, cell index)`, so results are deterministic. An entry keeps `k1`
+//! as an integer that orders exactly as the cost does ([`SortKey`]), so
+//! that the heap compares keys in one instruction.
 //!
 //! Node state lives in a lazily tiled grid ([`TiledGrid`]), so a 200 m x
 //! 200 m level at 5 cm (16 million cells) costs memory only where the search
@@ -28,7 +30,7 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-use super::cost::Cost;
+use super::cost::{Cost, SortKey};
 use crate::mapping::tiled_grid::TiledGrid;
 
 /// Cell weights the planner reads: 0 blocked, otherwise a step multiplier.
@@ -77,6 +79,61 @@ pub fn step_cost<W: CellWeights>(w: &W, i: usize, j: usize, di: i64, dj: i64) ->
     }
 }
 
+/// The weights of the `S` x `S` cells centred on one cell (0 outside the
+/// grid, like a blocked cell), read once for the step costs of an
+/// expansion: a step cost reads two to four weights, and an expansion
+/// costs 8 steps (a cell's successors) or 72 (the best successors of a
+/// cell and its neighbours). `S` is odd; offsets are from the centre.
+struct WeightWindow<const S: usize> {
+    w: [[u8; S]; S],
+}
+
+impl<const S: usize> WeightWindow<S> {
+    const R: i64 = (S as i64 - 1) / 2;
+
+    #[inline]
+    fn around<W: CellWeights>(w: &W, centre: (usize, usize)) -> Self {
+        let mut out = [[0u8; S]; S];
+        let (width, height) = (w.width() as i64, w.height() as i64);
+        for (y, row) in out.iter_mut().enumerate() {
+            let j = centre.1 as i64 + y as i64 - Self::R;
+            if j < 0 || j >= height {
+                continue;
+            }
+            for (x, cell) in row.iter_mut().enumerate() {
+                let i = centre.0 as i64 + x as i64 - Self::R;
+                if i >= 0 && i < width {
+                    *cell = w.weight(i as usize, j as usize);
+                }
+            }
+        }
+        WeightWindow { w: out }
+    }
+
+    #[inline]
+    fn at(&self, oi: i64, oj: i64) -> u8 {
+        self.w[(oj + Self::R) as usize][(oi + Self::R) as usize]
+    }
+
+    /// [`step_cost`] from the cell at offset `(oi, oj)` by `(di, dj)`.
+    #[inline]
+    fn step(&self, oi: i64, oj: i64, di: i64, dj: i64) -> Cost {
+        let (wu, wv) = (self.at(oi, oj), self.at(oi + di, oj + dj));
+        if wu == 0 || wv == 0 {
+            return Cost::INFINITY;
+        }
+        let m = wu.max(wv) as i64;
+        if di != 0 && dj != 0 {
+            if self.at(oi + di, oj) == 0 || self.at(oi, oj + dj) == 0 {
+                return Cost::INFINITY;
+            }
+            Cost::new(0, m)
+        } else {
+            Cost::new(m, 0)
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Node {
     g: Cost,
@@ -88,9 +145,12 @@ const UNSEEN: Node = Node {
     rhs: Cost::INFINITY,
 };
 
+/// An open-list entry, ordered by `(k1, k2, cell)`. `k1` is kept as its
+/// [`SortKey`] (one integer comparison; the same order as the cost's),
+/// `k2` as the cost, which the compaction compares with the cell's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 struct Entry {
-    k1: Cost,
+    k1: SortKey,
     k2: Cost,
     cell: u32,
 }
@@ -211,6 +271,7 @@ impl DStarLite {
         let Some(goal) = self.goal else { return };
         // Edges touching the cell, and diagonals passing beside it, start at
         // the cell or one of its neighbours.
+        let window = WeightWindow::<5>::around(w, cell);
         for (di, dj) in std::iter::once((0, 0)).chain(NEIGHBOURS) {
             let (ui, uj) = (cell.0 as i64 + di, cell.1 as i64 + dj);
             if ui < 0 || uj < 0 || ui as usize >= self.width || uj as usize >= self.height {
@@ -218,7 +279,7 @@ impl DStarLite {
             }
             let u = (ui as usize, uj as usize);
             if u != goal {
-                let rhs = self.best_successor(w, u);
+                let rhs = self.best_successor_in(&window, (di, dj), u);
                 self.nodes.get_mut(u.0, u.1).rhs = rhs;
             }
             self.update_vertex(u);
@@ -269,14 +330,14 @@ impl DStarLite {
             let Some(top) = top else { break true };
             let s = self.nodes.get(self.start.0, self.start.1);
             let start_key = self.key(self.start);
-            if (top.k1, top.k2) >= (start_key.0, start_key.1) && s.rhs <= s.g {
+            if (top.k1, top.k2) >= (start_key.0.sort_key(), start_key.1) && s.rhs <= s.g {
                 break true;
             }
             self.open.pop();
             work += 1;
             let u = self.cell(top.cell);
             let k_new = self.key(u);
-            if (top.k1, top.k2) < k_new {
+            if (top.k1, top.k2) < (k_new.0.sort_key(), k_new.1) {
                 self.push(k_new, u);
                 continue;
             }
@@ -284,8 +345,9 @@ impl DStarLite {
             let n = self.nodes.get(u.0, u.1);
             if n.g > n.rhs {
                 self.nodes.get_mut(u.0, u.1).g = n.rhs;
+                let window = WeightWindow::<3>::around(w, u);
                 for (di, dj) in NEIGHBOURS {
-                    let c = step_cost(w, u.0, u.1, di, dj);
+                    let c = window.step(0, 0, di, dj);
                     if c.is_infinite() {
                         continue;
                     }
@@ -304,6 +366,7 @@ impl DStarLite {
             } else {
                 let g_old = n.g;
                 self.nodes.get_mut(u.0, u.1).g = Cost::INFINITY;
+                let window = WeightWindow::<5>::around(w, u);
                 for (di, dj) in std::iter::once((0, 0)).chain(NEIGHBOURS) {
                     let (si, sj) = (u.0 as i64 + di, u.1 as i64 + dj);
                     if si < 0 || sj < 0 || si as usize >= self.width || sj as usize >= self.height {
@@ -316,11 +379,11 @@ impl DStarLite {
                             true
                         } else {
                             // Symmetric graph: c(s, u) is the step back.
-                            let c = step_cost(w, u.0, u.1, di, dj);
+                            let c = window.step(0, 0, di, dj);
                             !c.is_infinite() && self.nodes.get(s.0, s.1).rhs == c.add(g_old)
                         };
                         if depends {
-                            let rhs = self.best_successor(w, s);
+                            let rhs = self.best_successor_in(&window, (di, dj), s);
                             let sn = self.nodes.get_mut(s.0, s.1);
                             changed |= sn.rhs != rhs;
                             sn.rhs = rhs;
@@ -420,10 +483,17 @@ impl DStarLite {
         self.nodes.allocated_bytes() + self.open.capacity() * std::mem::size_of::<Entry>()
     }
 
-    fn best_successor<W: CellWeights>(&self, w: &W, u: (usize, usize)) -> Cost {
+    /// The least `c(u, s') + g(s')` over the successors `s'` of `u`, the
+    /// cell at offset `at` from the centre of `window`.
+    fn best_successor_in<const S: usize>(
+        &self,
+        window: &WeightWindow<S>,
+        at: (i64, i64),
+        u: (usize, usize),
+    ) -> Cost {
         let mut best = Cost::INFINITY;
         for (di, dj) in NEIGHBOURS {
-            let c = step_cost(w, u.0, u.1, di, dj);
+            let c = window.step(at.0, at.1, di, dj);
             if c.is_infinite() {
                 continue;
             }
@@ -467,7 +537,7 @@ impl DStarLite {
     fn push(&mut self, k: (Cost, Cost), u: (usize, usize)) {
         self.stats.pushed += 1;
         self.open.push(Reverse(Entry {
-            k1: k.0,
+            k1: k.0.sort_key(),
             k2: k.1,
             cell: (u.1 * self.width + u.0) as u32,
         }));
