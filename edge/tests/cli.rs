@@ -627,6 +627,39 @@ fn trials_run_every_pair_summarise_them_and_resume() {
         pending > 0 && pending < r["frames"].as_u64().expect("frames"),
         "{pending}"
     );
+    // The cue changes by kind add up to the count, each as the trace's
+    // cues, frame to frame, have it.
+    let kind_of = |a: &str, b: &str| match (a, b) {
+        ("arrived", _) | (_, "arrived") => "arrival",
+        ("stop_scan", _) => "from_stop_scan",
+        (_, "stop_scan") => "to_stop_scan",
+        ("straight", _) => "straight_to_turn",
+        (_, "straight") => "turn_to_straight",
+        _ => "turn_flips",
+    };
+    let cues: Vec<&str> = r["trace"]
+        .as_array()
+        .expect("a trace")
+        .iter()
+        .map(|f| f["cue"].as_str().expect("a cue"))
+        .collect();
+    let mut recount = std::collections::BTreeMap::new();
+    for pair in cues.windows(2).filter(|p| p[0] != p[1]) {
+        *recount.entry(kind_of(pair[0], pair[1])).or_insert(0u64) += 1;
+    }
+    let by_kind = r["cue_changes_by_kind"].as_object().expect("by kind");
+    assert_eq!(by_kind.len(), 6, "{by_kind:?}");
+    for (kind, n) in by_kind {
+        let n = n.as_u64().expect("a count");
+        assert_eq!(
+            n,
+            recount.get(kind.as_str()).copied().unwrap_or(0),
+            "{kind}"
+        );
+    }
+    let total: u64 = recount.values().sum();
+    assert_eq!(total, r["cue_changes"].as_u64().expect("cue changes"));
+    assert!(total > 0 && recount.contains_key("arrival"), "{recount:?}");
     let picture = image::open(&map).expect("a PNG");
     assert_eq!((picture.width(), picture.height()), (324, 276));
 }

@@ -315,6 +315,8 @@ pub struct SimulationReport {
     pub cue_changes: usize,
     /// Cue changes per minute.
     pub cue_changes_per_min: f64,
+    /// The cue changes by kind (they add up to `cue_changes`).
+    pub cue_changes_by_kind: CueChanges,
     /// Time under Stop & Scan, s.
     pub stop_scan_s: f64,
     /// Stop & Scan time by reason, s.
@@ -339,6 +341,51 @@ pub struct SimulationReport {
     /// Per-frame trace (when kept).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub trace: Vec<TraceFrame>,
+}
+
+/// Cue changes by what they ask of the user, for seeing where the rate of
+/// cue changes comes from (the target is under 12 a minute).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct CueChanges {
+    /// Straight to a turn: a corner, or a correction of the way walked.
+    pub straight_to_turn: usize,
+    /// A turn to Straight: the turn's end.
+    pub turn_to_straight: usize,
+    /// A turn to the other turn.
+    pub turn_flips: usize,
+    /// Straight or a turn to Stop & Scan.
+    pub to_stop_scan: usize,
+    /// Stop & Scan to Straight or a turn.
+    pub from_stop_scan: usize,
+    /// To or from Arrived.
+    pub arrival: usize,
+}
+
+impl CueChanges {
+    /// Counts a change from `from` to `to` (nothing if they are the same).
+    pub fn count(&mut self, from: Cue, to: Cue) {
+        use Cue::*;
+        let kind = match (from, to) {
+            _ if from == to => return,
+            (Arrived, _) | (_, Arrived) => &mut self.arrival,
+            (StopScan, _) => &mut self.from_stop_scan,
+            (_, StopScan) => &mut self.to_stop_scan,
+            (Straight, _) => &mut self.straight_to_turn,
+            (_, Straight) => &mut self.turn_to_straight,
+            _ => &mut self.turn_flips,
+        };
+        *kind += 1;
+    }
+
+    /// All changes.
+    pub fn total(&self) -> usize {
+        self.straight_to_turn
+            + self.turn_to_straight
+            + self.turn_flips
+            + self.to_stop_scan
+            + self.from_stop_scan
+            + self.arrival
+    }
 }
 
 /// One figure (a median, a 99th percentile) per stage, ms.
@@ -475,6 +522,7 @@ pub fn simulate(
     let mut walked: Vec<Vector2<f64>> = Vec::new();
     let mut last_cue: Option<Cue> = None;
     let mut cue_changes = 0usize;
+    let mut cue_changes_by_kind = CueChanges::default();
     let mut stop_s = 0.0;
     let mut stop_by: Vec<(StopReason, f64)> = StopReason::ALL.iter().map(|&r| (r, 0.0)).collect();
     let mut min_clearance = f64::INFINITY;
@@ -649,8 +697,9 @@ pub fn simulate(
                     expansions.push(out.expanded as f64);
                     repair_pending += usize::from(out.repair_pending);
                     if last_cue != Some(out.cue) {
-                        if last_cue.is_some() {
+                        if let Some(before) = last_cue {
                             cue_changes += 1;
+                            cue_changes_by_kind.count(before, out.cue);
                         }
                         last_cue = Some(out.cue);
                     }
@@ -880,6 +929,7 @@ pub fn simulate(
         } else {
             0.0
         },
+        cue_changes_by_kind,
         stop_scan_s: stop_s,
         stop_scan_by_reason_s: stop_by.into_iter().filter(|e| e.1 > 0.0).collect(),
         final_pose_error_m,
