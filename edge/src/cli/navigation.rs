@@ -481,10 +481,8 @@ pub fn simulate(a: SimulateArgs) -> Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     if let (Some(path), Some(nav)) = (&a.map, &sim.navigator) {
-        let mut picture =
-            closed_loop::map_picture(nav, &r.trace, Vector2::from(from.at), Vector2::from(to.at));
-        closed_loop::mark_map_errors(&mut picture, &level, nav.global_map(), &r.trace);
-        picture
+        let (start, goal) = (Vector2::from(from.at), Vector2::from(to.at));
+        closed_loop::judged_map_picture(nav, &r.trace, start, goal, &level)
             .save(path)
             .with_context(|| format!("cannot write {}", path.display()))?;
     }

@@ -191,17 +191,12 @@ pub fn trials(a: TrialsArgs) -> Result<()> {
                             )
                         {
                             let png = name("map", "png");
-                            let mut picture = closed_loop::map_picture(
+                            let picture = closed_loop::judged_map_picture(
                                 nav,
                                 &sim.report.trace,
                                 Vector2::from(from.at),
                                 Vector2::from(to.at),
-                            );
-                            closed_loop::mark_map_errors(
-                                &mut picture,
                                 &level,
-                                nav.global_map(),
-                                &sim.report.trace,
                             );
                             if let Err(e) = picture.save(&png) {
                                 eprintln!("cannot write {}: {e}", png.display());

@@ -521,7 +521,6 @@ pub fn simulate(
     // along it, with or without the trace).
     let mut walked: Vec<Vector2<f64>> = Vec::new();
     let mut last_cue: Option<Cue> = None;
-    let mut cue_changes = 0usize;
     let mut cue_changes_by_kind = CueChanges::default();
     let mut stop_s = 0.0;
     let mut stop_by: Vec<(StopReason, f64)> = StopReason::ALL.iter().map(|&r| (r, 0.0)).collect();
@@ -698,7 +697,6 @@ pub fn simulate(
                     repair_pending += usize::from(out.repair_pending);
                     if last_cue != Some(out.cue) {
                         if let Some(before) = last_cue {
-                            cue_changes += 1;
                             cue_changes_by_kind.count(before, out.cue);
                         }
                         last_cue = Some(out.cue);
@@ -923,9 +921,9 @@ pub fn simulate(
         stages_p99_ms,
         planner_expansions: Quantiles::of(&expansions),
         repair_pending_frames: repair_pending,
-        cue_changes,
+        cue_changes: cue_changes_by_kind.total(),
         cue_changes_per_min: if time_s > 0.0 {
-            cue_changes as f64 / (time_s / 60.0)
+            cue_changes_by_kind.total() as f64 / (time_s / 60.0)
         } else {
             0.0
         },
@@ -1084,11 +1082,27 @@ pub fn map_quality(level: &LevelScene, gtm: &GlobalMap, walked: &[Vector2<f64>])
     q
 }
 
+/// A simulated walk's [`map_picture`] with the map's errors against the
+/// level's ground truth painted on: obstacle surface cells seen but not
+/// marked red, free cells marked as obstacles magenta (the cells
+/// [`map_quality`] counts against the map).
+pub fn judged_map_picture(
+    nav: &Navigator,
+    trace: &[TraceFrame],
+    start: Vector2<f64>,
+    goal: Vector2<f64>,
+    level: &LevelScene,
+) -> image::RgbImage {
+    let mut picture = map_picture(nav, trace, start, goal);
+    mark_map_errors(&mut picture, level, nav.global_map(), trace);
+    picture
+}
+
 /// Paints the map's errors against the ground truth onto a
 /// [`map_picture`] of the same map: obstacle surface cells seen but not
 /// marked red, free cells marked as obstacles magenta (the cells
 /// [`map_quality`] counts against the map).
-pub fn mark_map_errors(
+fn mark_map_errors(
     picture: &mut image::RgbImage,
     level: &LevelScene,
     gtm: &GlobalMap,
