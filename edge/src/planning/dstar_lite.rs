@@ -14,10 +14,15 @@
 //!
 //! Search runs from the goal, so `g(s)` is the cost from s to the goal and
 //! moving the start needs no new search (the `k_m` key modifier). The open
-//! list is a binary heap with lazy deletion: an entry whose cell has become
-//! consistent is skipped when it reaches the top, and a cell whose key
-//! changed is pushed again; the smallest entry of a cell is never larger than
-//! its true key, which is all the algorithm needs. Ties break on
+//! list is a binary heap with lazy deletion: a cell is pushed when it
+//! becomes inconsistent or its `min(g, rhs)` changes (not when a change
+//! leaves its key as it was), and an entry that reaches the top is skipped
+//! when its cell has become consistent or a newer entry superseded it (its
+//! `k2` is no longer the cell's `min(g, rhs)`). The cell's live entry is
+//! never larger than its true key, which is all the algorithm needs; the
+//! cells expanded, and their order, are those of the paper's indexed open
+//! list (tested against it, with no more pushes than it has insertions
+//! and key updates). Ties break on
 //! `(k1, k2, cell index)`, so results are deterministic. An entry keeps `k1`
 //! as an integer that orders exactly as the cost does ([`SortKey`]), so
 //! that the heap compares keys in one instruction.
@@ -189,6 +194,12 @@ pub struct DStarLite {
     stats: SearchStats,
     /// Open-list length that triggers compaction.
     compact_at: usize,
+    /// Tests only: entries pushed, and cells expanded in order, since the
+    /// planner was made.
+    #[cfg(test)]
+    pushes_total: usize,
+    #[cfg(test)]
+    expansions: Vec<u32>,
 }
 
 /// Smallest open list worth compacting.
@@ -212,6 +223,10 @@ impl DStarLite {
             goal: None,
             stats: SearchStats::default(),
             compact_at: COMPACT_MIN,
+            #[cfg(test)]
+            pushes_total: 0,
+            #[cfg(test)]
+            expansions: Vec::new(),
         }
     }
 
@@ -278,11 +293,11 @@ impl DStarLite {
                 continue;
             }
             let u = (ui as usize, uj as usize);
-            if u != goal {
-                let rhs = self.best_successor_in(&window, (di, dj), u);
-                self.nodes.get_mut(u.0, u.1).rhs = rhs;
+            if u == goal {
+                continue;
             }
-            self.update_vertex(u);
+            let rhs = self.best_successor_in(&window, (di, dj), u);
+            self.set_rhs(u, rhs);
         }
     }
 
@@ -312,13 +327,18 @@ impl DStarLite {
             if work >= max_work {
                 break false;
             }
-            // Drop entries of cells that became consistent.
+            // Drop entries of cells that became consistent, and entries
+            // a later push superseded: every change of a cell's g or rhs
+            // that leaves it inconsistent pushes an entry with its new
+            // `min(g, rhs)` as `k2`, so one whose `k2` is not the cell's
+            // has a newer entry behind it (re-pushing it, as the paper's
+            // `U.Update` would, only adds a duplicate of that entry).
             let top = loop {
                 match self.open.peek() {
                     None => break None,
                     Some(Reverse(e)) => {
                         let n = self.node(e.cell);
-                        if n.g == n.rhs {
+                        if n.g == n.rhs || e.k2 != n.g.min(n.rhs) {
                             self.open.pop();
                             work += 1;
                         } else {
@@ -342,6 +362,8 @@ impl DStarLite {
                 continue;
             }
             self.stats.expanded += 1;
+            #[cfg(test)]
+            self.expansions.push(top.cell);
             let n = self.nodes.get(u.0, u.1);
             if n.g > n.rhs {
                 self.nodes.get_mut(u.0, u.1).g = n.rhs;
@@ -354,12 +376,8 @@ impl DStarLite {
                     let s = ((u.0 as i64 + di) as usize, (u.1 as i64 + dj) as usize);
                     if s != goal {
                         let via = c.add(n.rhs);
-                        let sn = self.nodes.get_mut(s.0, s.1);
-                        // A neighbour whose rhs does not change keeps its
-                        // key, and its entry if it has one: no push.
-                        if via < sn.rhs {
-                            sn.rhs = via;
-                            self.update_vertex(s);
+                        if via < self.nodes.get(s.0, s.1).rhs {
+                            self.set_rhs(s, via);
                         }
                     }
                 }
@@ -373,25 +391,21 @@ impl DStarLite {
                         continue;
                     }
                     let s = (si as usize, sj as usize);
-                    let mut changed = s == u;
-                    if s != goal {
-                        let depends = if s == u {
-                            true
-                        } else {
-                            // Symmetric graph: c(s, u) is the step back.
-                            let c = window.step(0, 0, di, dj);
-                            !c.is_infinite() && self.nodes.get(s.0, s.1).rhs == c.add(g_old)
-                        };
-                        if depends {
-                            let rhs = self.best_successor_in(&window, (di, dj), s);
-                            let sn = self.nodes.get_mut(s.0, s.1);
-                            changed |= sn.rhs != rhs;
-                            sn.rhs = rhs;
+                    if s == u {
+                        // Its entry was just taken off: it needs a new one
+                        // (the goal's rhs stays 0).
+                        if u != goal {
+                            let rhs = self.best_successor_in(&window, (0, 0), u);
+                            self.nodes.get_mut(u.0, u.1).rhs = rhs;
                         }
-                    }
-                    // Only a cell whose g or rhs changed needs a new entry.
-                    if changed {
-                        self.update_vertex(s);
+                        self.update_vertex(u);
+                    } else if s != goal {
+                        // Symmetric graph: c(s, u) is the step back.
+                        let c = window.step(0, 0, di, dj);
+                        if !c.is_infinite() && self.nodes.get(s.0, s.1).rhs == c.add(g_old) {
+                            let rhs = self.best_successor_in(&window, (di, dj), s);
+                            self.set_rhs(s, rhs);
+                        }
                     }
                 }
             }
@@ -524,6 +538,25 @@ impl DStarLite {
         (m.add(heuristic(self.start, s)).add(self.km), m)
     }
 
+    /// Sets the rhs of `s`, and pushes an entry when that changes the
+    /// cell's key: it became inconsistent, or its `min(g, rhs)` moved. An
+    /// inconsistent cell whose `min(g, rhs)` stays keeps the entry it has
+    /// (one with that `k2`; its `k1` may be older, which the search's
+    /// re-keying on the way out handles), so no duplicate goes on.
+    #[inline]
+    fn set_rhs(&mut self, s: (usize, usize), rhs: Cost) {
+        let n = self.nodes.get_mut(s.0, s.1);
+        if n.rhs == rhs {
+            return;
+        }
+        let before = (n.g != n.rhs).then(|| n.g.min(n.rhs));
+        n.rhs = rhs;
+        if n.g != rhs && before != Some(n.g.min(rhs)) {
+            let k = self.key(s);
+            self.push(k, s);
+        }
+    }
+
     #[inline]
     fn update_vertex(&mut self, u: (usize, usize)) {
         let n = self.nodes.get(u.0, u.1);
@@ -536,11 +569,16 @@ impl DStarLite {
     #[inline]
     fn push(&mut self, k: (Cost, Cost), u: (usize, usize)) {
         self.stats.pushed += 1;
-        self.open.push(Reverse(Entry {
+        let e = Entry {
             k1: k.0.sort_key(),
             k2: k.1,
             cell: (u.1 * self.width + u.0) as u32,
-        }));
+        };
+        #[cfg(test)]
+        {
+            self.pushes_total += 1;
+        }
+        self.open.push(Reverse(e));
     }
 }
 
@@ -698,6 +736,225 @@ mod tests {
         assert_eq!(d.start_cost(), dijkstra_cost(&w, (3, 20), (37, 20)));
         assert!(repair.expanded > 0);
         assert!(first.expanded > 0);
+    }
+
+    /// The paper's optimized D* Lite (Koenig & Likhachev 2005, Fig. 4) as
+    /// written, with an indexed open list (`U.Insert`, `U.Update`,
+    /// `U.Remove`), for the planner to be checked against: the same keys
+    /// and tie-break, so the same cells expanded in the same order.
+    struct TextbookDStarLite {
+        width: usize,
+        height: usize,
+        g: Vec<Cost>,
+        rhs: Vec<Cost>,
+        open: std::collections::BTreeSet<(SortKey, Cost, u32)>,
+        key_of: std::collections::HashMap<u32, (SortKey, Cost)>,
+        km: Cost,
+        start: (usize, usize),
+        last: (usize, usize),
+        goal: (usize, usize),
+        /// Insertions, and updates that changed a key.
+        queue_writes: usize,
+        expansions: Vec<u32>,
+    }
+
+    impl TextbookDStarLite {
+        fn new(width: usize, height: usize, start: (usize, usize), goal: (usize, usize)) -> Self {
+            let mut t = TextbookDStarLite {
+                width,
+                height,
+                g: vec![Cost::INFINITY; width * height],
+                rhs: vec![Cost::INFINITY; width * height],
+                open: Default::default(),
+                key_of: Default::default(),
+                km: Cost::ZERO,
+                start,
+                last: start,
+                goal,
+                queue_writes: 0,
+                expansions: Vec::new(),
+            };
+            let gi = t.index(goal);
+            t.rhs[gi] = Cost::ZERO;
+            t.update_vertex(goal);
+            t
+        }
+
+        fn index(&self, c: (usize, usize)) -> usize {
+            c.1 * self.width + c.0
+        }
+
+        fn key(&self, c: (usize, usize)) -> (SortKey, Cost) {
+            let k = self.index(c);
+            let m = self.g[k].min(self.rhs[k]);
+            (m.add(heuristic(self.start, c)).add(self.km).sort_key(), m)
+        }
+
+        fn set_key(&mut self, c: (usize, usize), key: Option<(SortKey, Cost)>) {
+            let k = self.index(c) as u32;
+            let old = self.key_of.get(&k).copied();
+            if old == key {
+                return;
+            }
+            if let Some((k1, k2)) = old {
+                self.open.remove(&(k1, k2, k));
+                self.key_of.remove(&k);
+            }
+            if let Some((k1, k2)) = key {
+                self.open.insert((k1, k2, k));
+                self.key_of.insert(k, (k1, k2));
+                self.queue_writes += 1;
+            }
+        }
+
+        fn update_vertex(&mut self, c: (usize, usize)) {
+            let k = self.index(c);
+            let key = (self.g[k] != self.rhs[k]).then(|| self.key(c));
+            self.set_key(c, key);
+        }
+
+        fn neighbours<W: CellWeights>(
+            &self,
+            w: &W,
+            c: (usize, usize),
+        ) -> Vec<((usize, usize), Cost)> {
+            NEIGHBOURS
+                .iter()
+                .filter_map(|&(di, dj)| {
+                    let (i, j) = (c.0 as i64 + di, c.1 as i64 + dj);
+                    let inside =
+                        i >= 0 && j >= 0 && (i as usize) < self.width && (j as usize) < self.height;
+                    let cost = step_cost(w, c.0, c.1, di, dj);
+                    (inside && !cost.is_infinite()).then_some(((i as usize, j as usize), cost))
+                })
+                .collect()
+        }
+
+        fn best_successor<W: CellWeights>(&self, w: &W, c: (usize, usize)) -> Cost {
+            self.neighbours(w, c)
+                .into_iter()
+                .map(|(n, cost)| cost.add(self.g[self.index(n)]))
+                .min()
+                .unwrap_or(Cost::INFINITY)
+        }
+
+        fn move_start(&mut self, start: (usize, usize)) {
+            self.km = self.km.add(heuristic(self.last, start));
+            self.last = start;
+            self.start = start;
+        }
+
+        /// The edges around `cell` changed cost: every cell whose edges
+        /// they are gets its rhs again.
+        fn cell_changed<W: CellWeights>(&mut self, w: &W, cell: (usize, usize)) {
+            for (di, dj) in std::iter::once((0, 0)).chain(NEIGHBOURS) {
+                let (i, j) = (cell.0 as i64 + di, cell.1 as i64 + dj);
+                if i < 0 || j < 0 || i as usize >= self.width || j as usize >= self.height {
+                    continue;
+                }
+                let u = (i as usize, j as usize);
+                if u != self.goal {
+                    let k = self.index(u);
+                    self.rhs[k] = self.best_successor(w, u);
+                }
+                self.update_vertex(u);
+            }
+        }
+
+        fn compute<W: CellWeights>(&mut self, w: &W) {
+            loop {
+                let Some(&(k1, k2, top)) = self.open.first() else {
+                    return;
+                };
+                let si = self.index(self.start);
+                if (k1, k2) >= self.key(self.start) && self.rhs[si] <= self.g[si] {
+                    return;
+                }
+                let u = (top as usize % self.width, top as usize / self.width);
+                let k_new = self.key(u);
+                if (k1, k2) < k_new {
+                    self.set_key(u, Some(k_new));
+                    continue;
+                }
+                self.expansions.push(top);
+                let ui = top as usize;
+                if self.g[ui] > self.rhs[ui] {
+                    self.g[ui] = self.rhs[ui];
+                    self.set_key(u, None);
+                    for (s, c) in self.neighbours(w, u) {
+                        if s != self.goal {
+                            let k = self.index(s);
+                            self.rhs[k] = self.rhs[k].min(c.add(self.g[ui]));
+                        }
+                        self.update_vertex(s);
+                    }
+                } else {
+                    let g_old = self.g[ui];
+                    self.g[ui] = Cost::INFINITY;
+                    let mut around = self.neighbours(w, u);
+                    around.push((u, Cost::ZERO));
+                    for (s, c) in around {
+                        let k = self.index(s);
+                        if (s == u || self.rhs[k] == c.add(g_old)) && s != self.goal {
+                            self.rhs[k] = self.best_successor(w, s);
+                        }
+                        self.update_vertex(s);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_open_list_does_no_more_than_the_papers_indexed_one() {
+        // Walls appear and go, the start moves: the lazy open list expands
+        // the cells the paper's algorithm expands, in its order, and pushes
+        // at most once per insertion or key update there. An entry taken
+        // off the top though a newer one superseded it, pushed again, or a
+        // cell told of a change that left its key as it was, pushed again,
+        // would be work the paper's open list does not do.
+        for seed in 1..40u64 {
+            let (width, height) = (40usize, 30usize);
+            let (mut next, mut w, mut start, goal, _) = random_problem(seed, width, height);
+            let mut d = DStarLite::new(width, height);
+            d.reset(start, goal).expect("inside");
+            d.compute(&w).expect("goal");
+            let mut t = TextbookDStarLite::new(width, height, start, goal);
+            t.compute(&w);
+            for round in 0..6 {
+                if round % 2 == 1 {
+                    let mut path = Vec::new();
+                    if d.path_into(&w, &mut path).is_some() && path.len() > 2 {
+                        start = path[2];
+                        d.move_start(start).expect("inside");
+                        t.move_start(start);
+                    }
+                }
+                for _ in 0..30 {
+                    let c = (
+                        (next() % width as u64) as usize,
+                        (next() % height as u64) as usize,
+                    );
+                    if c == start || c == goal {
+                        continue;
+                    }
+                    w.set(c.0, c.1, [0, 1, 4][(next() % 3) as usize]);
+                    d.cell_changed(&w, c);
+                    t.cell_changed(&w, c);
+                }
+                d.compute(&w).expect("goal");
+                t.compute(&w);
+                let at = format!("seed {seed}, round {round}");
+                assert_eq!(d.expansions, t.expansions, "{at}");
+                assert!(
+                    d.pushes_total <= t.queue_writes,
+                    "{at}: {} pushes, {} insertions and key updates",
+                    d.pushes_total,
+                    t.queue_writes
+                );
+                assert_eq!(d.start_cost(), dijkstra_cost(&w, start, goal), "{at}");
+            }
+        }
     }
 
     #[test]
