@@ -1,8 +1,9 @@
 //! Criterion benchmarks of the navigation pipeline's stages after odometry
 //! (the paper's Fig. 8 breakdown): the walls' heading correction, the local
 //! voxel grid, the local traversability map, the global map fusion, the
-//! chamfer and weight update, D* Lite (from scratch on the office,
-//! incremental on a 200 m x 200 m level at 5 cm), and waypoint + cue.
+//! chamfer and weight update, D* Lite (from scratch on the office, a large
+//! repair there, incremental on a 200 m x 200 m level at 5 cm), and
+//! waypoint + cue.
 //!
 //! Inputs are rendered frames of the sample office along a walk, with the
 //! true poses (the stages' cost does not depend on where poses come from).
@@ -187,6 +188,84 @@ fn mapping(c: &mut Criterion) {
     });
     let mut path = Vec::new();
     planner.path_into(&weights, &mut path);
+
+    // A large repair, the kind that sets the closed loop's p99: a wall
+    // 1.5 m across the planned path appears 2 m ahead of the user (its
+    // cells and a 0.3 m band on each side dearer, as the clearance cost
+    // makes them), so the plan must go round it. Each iteration repairs a
+    // copy of the planner as it stood before the wall (the copy is made
+    // outside the timing).
+    use wayfinder_edge::planning::dstar_lite::CellWeights;
+    let mut before = DenseWeights::filled(weights.width(), weights.height(), 0);
+    for j in 0..weights.height() {
+        for i in 0..weights.width() {
+            before.set(i, j, weights.weight(i, j));
+        }
+    }
+    let mut standing = DStarLite::new(gtm.width(), gtm.height());
+    standing
+        .reset(
+            gtm.cell_of(start).expect("inside"),
+            gtm.cell_of(goal).expect("inside"),
+        )
+        .expect("inside");
+    standing.compute(&before).expect("goal");
+    let mut planned = Vec::new();
+    standing.path_into(&before, &mut planned);
+    let ahead = planned[(2.0 / gtm.cell_m()) as usize];
+    let behind = planned[(2.0 / gtm.cell_m()) as usize - 4];
+    let along = Vector2::new(
+        ahead.0 as f64 - behind.0 as f64,
+        ahead.1 as f64 - behind.1 as f64,
+    )
+    .normalize();
+    let across = Vector2::new(-along.y, along.x);
+    let mut after = before.clone();
+    let mut wall = Vec::new();
+    let half_cells = (0.75 / gtm.cell_m()) as i64;
+    let band = (0.3 / gtm.cell_m()) as i64;
+    for a in -half_cells..=half_cells {
+        for b in -band..=band {
+            let p =
+                Vector2::new(ahead.0 as f64, ahead.1 as f64) + across * a as f64 + along * b as f64;
+            let (i, j) = (p.x.round() as usize, p.y.round() as usize);
+            let weight = if b == 0 {
+                0
+            } else {
+                before.weight(i, j).max(4)
+            };
+            if after.weight(i, j) != weight && before.weight(i, j) != 0 {
+                after.set(i, j, weight);
+                wall.push((i, j));
+            }
+        }
+    }
+    let mut once = standing.clone();
+    for &cell in &wall {
+        once.cell_changed(&after, cell);
+    }
+    let stats = once.compute(&after).expect("goal");
+    eprintln!(
+        "the wall ahead: {} cells changed, {} expanded, {} pushed; cost {:.1} -> {:.1} cells",
+        wall.len(),
+        stats.expanded,
+        stats.pushed,
+        standing.start_cost().to_f64(),
+        once.start_cost().to_f64()
+    );
+    c.bench_function("dstar_lite_repair_wall_ahead_office", |b| {
+        b.iter_batched(
+            || standing.clone(),
+            |mut d| {
+                for &cell in &wall {
+                    d.cell_changed(&after, cell);
+                }
+                black_box(d.compute(&after).expect("goal"))
+            },
+            criterion::BatchSize::LargeInput,
+        )
+    });
+
     let mut selector = WaypointSelector::new(WaypointConfig::default());
     let alert = NavigatorConfig::default().alert();
     let mut cues = CueGenerator::new(CueConfig::default());
