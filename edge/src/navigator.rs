@@ -80,13 +80,7 @@ pub struct NavigatorConfig {
     /// At most this much D* Lite repair work per frame (open-list entries;
     /// the user follows the last path meanwhile, for at most
     /// [`MAX_REPAIR_FRAMES`] frames), or `None`: every repair runs to the
-    /// end. `None` by default. Measured 2026-12-22 (`trials`, 20 pairs per
-    /// building, seed 1, estimated pose, `--plan-work-per-frame 3000`):
-    /// whole-pipeline p99 per run 15 ms median (21 unbounded), but trips no
-    /// better (course: 20 of 20 arrived, 3 collisions against 1; office:
-    /// time when arrived 43.2 s against 40.9); without the frame limit,
-    /// p99 10.5 ms, but 2 course runs ran out of time and office trips took
-    /// 53.7 s.
+    /// end. [`PLAN_WORK_PER_FRAME`] by default, where the measurements are.
     pub plan_work_per_frame: Option<usize>,
     /// Keep the odometry's heading on the building's axes while walking
     /// ([`crate::building_axes`]), or `None`: the odometry's heading as is.
@@ -168,7 +162,7 @@ impl Default for NavigatorConfig {
             proximity_m: 0.3,
             footprint: true,
             alert_hold_s: 1.0,
-            plan_work_per_frame: None,
+            plan_work_per_frame: Some(PLAN_WORK_PER_FRAME),
             heading_from_walls: Some(HeadingFromWalls::default()),
             floor_levelling_gain: Some(0.05),
             gravity_levelling: Some(GravityConfig::default()),
@@ -1163,12 +1157,23 @@ pub const MOVING_REST_S: f64 = 0.1;
 /// the user, walking at 0.9 m/s, met the jamb.
 pub const MOTION_HOLD_S: f64 = CUE_TIMEOUT_S;
 
-/// A budget for [`NavigatorConfig::plan_work_per_frame`]: open-list entries
-/// a D* Lite repair may take per frame (expanded or dropped as stale; about
-/// 1 us each on this VM); a repair that needs more carries on over the next
-/// frames (at most [`MAX_REPAIR_FRAMES`]) while the user follows the last
-/// path.
-pub const PLAN_WORK_PER_FRAME: usize = 3000;
+/// The default of [`NavigatorConfig::plan_work_per_frame`]: open-list
+/// entries a D* Lite repair may take per frame (expanded or dropped as
+/// stale; about 0.3 us each on this VM); a repair that needs more carries
+/// on over the next frames (at most [`MAX_REPAIR_FRAMES`]) while the user
+/// follows the last path.
+///
+/// Measured 2026-12-22 (`trials`, 20 pairs per building, seed 1, estimated
+/// pose, two runs at a time on the 2 cores), after D* Lite stopped pushing
+/// superseded entries again: the largest repairs (about 1.5 % of the
+/// frames) then carry on to a second frame, and the whole pipeline's p99
+/// per run is 8.1-8.4 ms median, 9.0 ms at worst (unbounded, one run at a
+/// time pinned to one core: 10.7-11.5 ms); the trips are no worse (course
+/// 20 of 20 arrived, 1 collision, 36.7 s, as unbounded; office 20 of 20, 0
+/// collisions, 39.6 s against 40.9). At 3000 entries, before that change,
+/// a repair was pending on 10-20 % of the frames, the course had 3
+/// collisions and office trips took 43.2 s: too small.
+pub const PLAN_WORK_PER_FRAME: usize = 12_000;
 
 /// A D* Lite repair left unfinished on this many frames in a row runs to
 /// the end on the next: new map changes on every frame (a walking user's
@@ -1443,7 +1448,9 @@ mod tests {
     fn shared_floor_makes_plans_cheaper_and_a_shared_wall_blocks_nothing() {
         use wayfinder_api::map_tiles::{TILE_CELLS, Tile, TileId};
         let (mut nav, k, pose) = navigator();
-        nav.config.plan_work_per_frame = Some(PLAN_WORK_PER_FRAME);
+        // Small enough that the shared floor's repair takes frames.
+        let budget = 3000;
+        nav.config.plan_work_per_frame = Some(budget);
         let (rgb, depth) = blank(&k);
         nav.set_goal(Vector2::new(15.0, 5.0));
         let mut step = stepper(&rgb, &depth, pose);
@@ -1459,7 +1466,7 @@ mod tests {
         let first = step(&mut nav);
         // The repair is more than a frame's budget: meanwhile the last path
         // (and its cost) is followed.
-        assert!(first.expanded <= PLAN_WORK_PER_FRAME, "{}", first.expanded);
+        assert!(first.expanded <= budget, "{}", first.expanded);
         assert_eq!(first.path_cost_m, Some(unknown));
         let mut settle = |nav: &mut Navigator| {
             let first = step(nav).path_cost_m;

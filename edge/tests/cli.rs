@@ -575,16 +575,20 @@ fn trials_run_every_pair_summarise_them_and_resume() {
         2
     );
     for r in &rows {
-        assert!(
-            r["plan_work_per_frame"].is_null(),
-            "unbounded by default: {r}"
+        assert_eq!(
+            r["plan_work_per_frame"],
+            wayfinder_edge::navigator::PLAN_WORK_PER_FRAME,
+            "the pipeline's budget by default: {r}"
         );
     }
     // Resumed with another planning budget, the rows would not be one
     // pipeline's: refused, nothing appended.
     assert_one_line_error(
         &[&args[..], &["--plan-work-per-frame", "1"]].concat(),
-        "holds runs made with --plan-work-per-frame 0",
+        &format!(
+            "holds runs made with --plan-work-per-frame {}",
+            wayfinder_edge::navigator::PLAN_WORK_PER_FRAME
+        ),
     );
     assert_eq!(
         std::fs::read_to_string(out.join("trials.jsonl"))

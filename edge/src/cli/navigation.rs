@@ -140,7 +140,7 @@ pub struct FaultArgs {
 pub struct PlanningArgs {
     /// At most this much D* Lite repair work per frame (open-list entries;
     /// the user follows the last path meanwhile, for at most 3 frames); 0:
-    /// every repair runs to the end. Default: the pipeline's default.
+    /// every repair runs to the end. Default: the pipeline's, 12000.
     #[arg(long)]
     plan_work_per_frame: Option<usize>,
 }
