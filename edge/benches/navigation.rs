@@ -168,21 +168,19 @@ fn mapping(c: &mut Criterion) {
     // Waypoint and cue on the warmed map.
     let start = Vector2::new(w.poses[10].translation.x, w.poses[10].translation.y);
     let goal = Vector2::new(w.poses[40].translation.x, w.poses[40].translation.y);
+    let cells = (
+        gtm.cell_of(start).expect("inside"),
+        gtm.cell_of(goal).expect("inside"),
+    );
+    // Planned once outside the timing too: the benches below use its
+    // path whichever of them run.
     let mut planner = DStarLite::new(gtm.width(), gtm.height());
-    planner
-        .reset(
-            gtm.cell_of(start).expect("inside"),
-            gtm.cell_of(goal).expect("inside"),
-        )
-        .expect("inside");
+    planner.reset(cells.0, cells.1).expect("inside");
+    planner.compute(&weights).expect("goal");
+    let standing = planner.clone();
     c.bench_function("dstar_lite_from_scratch_office", |b| {
         b.iter(|| {
-            planner
-                .reset(
-                    gtm.cell_of(start).expect("inside"),
-                    gtm.cell_of(goal).expect("inside"),
-                )
-                .expect("inside");
+            planner.reset(cells.0, cells.1).expect("inside");
             black_box(planner.compute(&weights).expect("goal"))
         })
     });
@@ -202,18 +200,8 @@ fn mapping(c: &mut Criterion) {
             before.set(i, j, weights.weight(i, j));
         }
     }
-    let mut standing = DStarLite::new(gtm.width(), gtm.height());
-    standing
-        .reset(
-            gtm.cell_of(start).expect("inside"),
-            gtm.cell_of(goal).expect("inside"),
-        )
-        .expect("inside");
-    standing.compute(&before).expect("goal");
-    let mut planned = Vec::new();
-    standing.path_into(&before, &mut planned);
-    let ahead = planned[(2.0 / gtm.cell_m()) as usize];
-    let behind = planned[(2.0 / gtm.cell_m()) as usize - 4];
+    let ahead = path[(2.0 / gtm.cell_m()) as usize];
+    let behind = path[(2.0 / gtm.cell_m()) as usize - 4];
     let along = Vector2::new(
         ahead.0 as f64 - behind.0 as f64,
         ahead.1 as f64 - behind.1 as f64,
