@@ -15,14 +15,15 @@
 //! Search runs from the goal, so `g(s)` is the cost from s to the goal and
 //! moving the start needs no new search (the `k_m` key modifier). The open
 //! list is a binary heap with lazy deletion: a cell is pushed when it
-//! becomes inconsistent or its `min(g, rhs)` changes (not when a change
-//! leaves its key as it was), and an entry that reaches the top is skipped
-//! when its cell has become consistent or a newer entry superseded it (its
-//! `k2` is no longer the cell's `min(g, rhs)`). The cell's live entry is
-//! never larger than its true key, which is all the algorithm needs; the
-//! cells expanded, and their order, are those of the paper's indexed open
-//! list (tested against it, with no more pushes than it has insertions
-//! and key updates). Ties break on
+//! becomes inconsistent or its `min(g, rhs)` changes while it is (not when
+//! a change leaves that value as it was), and an entry that reaches the top
+//! is skipped when its cell has become consistent or a newer entry
+//! superseded it (its `k2` is no longer the cell's `min(g, rhs)`). An
+//! inconsistent cell always has a live entry (`k2` its `min(g, rhs)`; there
+//! may be two) whose `k1` is no larger than its true key, which is all the
+//! algorithm needs; the cells expanded, and their order, are those of the
+//! paper's indexed open list (tested against it on random repairs, with no
+//! more pushes than it has insertions and key updates there). Ties break on
 //! `(k1, k2, cell index)`, so results are deterministic. An entry keeps `k1`
 //! as an integer that orders exactly as the cost does ([`SortKey`]), so
 //! that the heap compares keys in one instruction.
@@ -307,9 +308,11 @@ impl DStarLite {
         self.compute_bounded(w, usize::MAX).map(|(stats, _)| stats)
     }
 
-    /// [`compute`](DStarLite::compute), stopping after `max_work` entries
-    /// taken off the open list (expanded, or dropped as stale); `true` when
-    /// the repair is complete. The search may stop between any two
+    /// [`compute`](DStarLite::compute), stopping once `max_work` entries
+    /// have been taken off the open list (expanded, or dropped as stale or
+    /// superseded; the stale entries on top of the next cell to expand go
+    /// with it, so the work can run over by those); `true` when the repair
+    /// is complete. The search may stop between any two
     /// entries: every inconsistent cell stays on the open list, so a later
     /// call (after more cell changes and start moves, or none) carries on
     /// where this one stopped, and when complete the result is the
@@ -328,11 +331,11 @@ impl DStarLite {
                 break false;
             }
             // Drop entries of cells that became consistent, and entries
-            // a later push superseded: every change of a cell's g or rhs
-            // that leaves it inconsistent pushes an entry with its new
-            // `min(g, rhs)` as `k2`, so one whose `k2` is not the cell's
-            // has a newer entry behind it (re-pushing it, as the paper's
-            // `U.Update` would, only adds a duplicate of that entry).
+            // a later push superseded: every change that makes a cell
+            // inconsistent, or moves its `min(g, rhs)` while it is, pushes
+            // an entry with that value as `k2`, so one whose `k2` is not
+            // the cell's has a newer entry behind it (pushing it again
+            // would only duplicate work that entry does).
             let top = loop {
                 match self.open.peek() {
                     None => break None,
@@ -538,8 +541,8 @@ impl DStarLite {
         (m.add(heuristic(self.start, s)).add(self.km), m)
     }
 
-    /// Sets the rhs of `s`, and pushes an entry when that changes the
-    /// cell's key: it became inconsistent, or its `min(g, rhs)` moved. An
+    /// Sets the rhs of `s`, and pushes an entry when the cell became
+    /// inconsistent, or its `min(g, rhs)` moved and it stays so. An
     /// inconsistent cell whose `min(g, rhs)` stays keeps the entry it has
     /// (one with that `k2`; its `k1` may be older, which the search's
     /// re-keying on the way out handles), so no duplicate goes on.
@@ -738,10 +741,14 @@ mod tests {
         assert!(first.expanded > 0);
     }
 
-    /// The paper's optimized D* Lite (Koenig & Likhachev 2005, Fig. 4) as
-    /// written, with an indexed open list (`U.Insert`, `U.Update`,
-    /// `U.Remove`), for the planner to be checked against: the same keys
-    /// and tie-break, so the same cells expanded in the same order.
+    /// The paper's optimized D* Lite (Koenig & Likhachev 2005, Fig. 4)
+    /// with an indexed open list (`U.Insert`, `U.Update`, `U.Remove`), for
+    /// the planner to be checked against: the same keys and tie-break, so
+    /// the same cells expanded in the same order. As the planner does, it
+    /// adds to `k_m` on every start move and, for a changed cell, takes
+    /// the rhs of it and its 8 neighbours again (not the paper's per-edge
+    /// test on the old cost); edges of infinite cost are left out of
+    /// Pred/Succ.
     struct TextbookDStarLite {
         width: usize,
         height: usize,
@@ -907,12 +914,13 @@ mod tests {
 
     #[test]
     fn the_open_list_does_no_more_than_the_papers_indexed_one() {
-        // Walls appear and go, the start moves: the lazy open list expands
-        // the cells the paper's algorithm expands, in its order, and pushes
-        // at most once per insertion or key update there. An entry taken
-        // off the top though a newer one superseded it, pushed again, or a
-        // cell told of a change that left its key as it was, pushed again,
-        // would be work the paper's open list does not do.
+        // Walls appear and go, the start moves, a repair is stopped and
+        // carried on: the lazy open list expands the cells the paper's
+        // algorithm expands, in its order, and pushes at most once per
+        // insertion or key update there. An entry taken off the top though
+        // a newer one superseded it, pushed again, or a cell told of a
+        // change that left its key as it was, pushed again, would be work
+        // the paper's open list does not do.
         for seed in 1..40u64 {
             let (width, height) = (40usize, 30usize);
             let (mut next, mut w, mut start, goal, _) = random_problem(seed, width, height);
@@ -942,7 +950,13 @@ mod tests {
                     d.cell_changed(&w, c);
                     t.cell_changed(&w, c);
                 }
-                d.compute(&w).expect("goal");
+                if round % 3 == 2 {
+                    // Stopped every few entries and carried on: the same
+                    // search.
+                    while !d.compute_bounded(&w, 5).expect("goal").1 {}
+                } else {
+                    d.compute(&w).expect("goal");
+                }
                 t.compute(&w);
                 let at = format!("seed {seed}, round {round}");
                 assert_eq!(d.expansions, t.expansions, "{at}");
