@@ -65,18 +65,34 @@ pub const NEIGHBOURS: [(i64, i64); 8] = [
 /// infinity when blocked or outside the grid.
 #[inline]
 pub fn step_cost<W: CellWeights>(w: &W, i: usize, j: usize, di: i64, dj: i64) -> Cost {
-    let (ni, nj) = (i as i64 + di, j as i64 + dj);
-    if ni < 0 || nj < 0 || ni as usize >= w.width() || nj as usize >= w.height() {
-        return Cost::INFINITY;
-    }
-    let (ni, nj) = (ni as usize, nj as usize);
-    let (wu, wv) = (w.weight(i, j), w.weight(ni, nj));
+    let (width, height) = (w.width() as i64, w.height() as i64);
+    step_cost_by(
+        |x, y| {
+            let (a, b) = (i as i64 + x, j as i64 + y);
+            if a < 0 || b < 0 || a >= width || b >= height {
+                0
+            } else {
+                w.weight(a as usize, b as usize)
+            }
+        },
+        di,
+        dj,
+    )
+}
+
+/// The step-cost rule, once: a step by `(di, dj)` from the cell whose
+/// neighbourhood `weight` reads (by offset from it; 0 outside the grid)
+/// costs the larger weight of its two cells, `sqrt 2` times that on a
+/// diagonal, which also needs both cells it passes between unblocked.
+#[inline(always)]
+fn step_cost_by(weight: impl Fn(i64, i64) -> u8, di: i64, dj: i64) -> Cost {
+    let (wu, wv) = (weight(0, 0), weight(di, dj));
     if wu == 0 || wv == 0 {
         return Cost::INFINITY;
     }
     let m = wu.max(wv) as i64;
     if di != 0 && dj != 0 {
-        if w.weight(ni, j) == 0 || w.weight(i, nj) == 0 {
+        if weight(di, 0) == 0 || weight(0, dj) == 0 {
             return Cost::INFINITY;
         }
         Cost::new(0, m)
@@ -124,19 +140,7 @@ impl<const S: usize> WeightWindow<S> {
     /// [`step_cost`] from the cell at offset `(oi, oj)` by `(di, dj)`.
     #[inline]
     fn step(&self, oi: i64, oj: i64, di: i64, dj: i64) -> Cost {
-        let (wu, wv) = (self.at(oi, oj), self.at(oi + di, oj + dj));
-        if wu == 0 || wv == 0 {
-            return Cost::INFINITY;
-        }
-        let m = wu.max(wv) as i64;
-        if di != 0 && dj != 0 {
-            if self.at(oi + di, oj) == 0 || self.at(oi, oj + dj) == 0 {
-                return Cost::INFINITY;
-            }
-            Cost::new(0, m)
-        } else {
-            Cost::new(m, 0)
-        }
+        step_cost_by(|x, y| self.at(oi + x, oj + y), di, dj)
     }
 }
 
@@ -153,7 +157,8 @@ const UNSEEN: Node = Node {
 
 /// An open-list entry, ordered by `(k1, k2, cell)`. `k1` is kept as its
 /// [`SortKey`] (one integer comparison; the same order as the cost's),
-/// `k2` as the cost, which the compaction compares with the cell's.
+/// `k2` as the cost, which tells a live entry from a superseded one
+/// ([`is_live`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 struct Entry {
     k1: SortKey,
@@ -331,17 +336,14 @@ impl DStarLite {
                 break false;
             }
             // Drop entries of cells that became consistent, and entries
-            // a later push superseded: every change that makes a cell
-            // inconsistent, or moves its `min(g, rhs)` while it is, pushes
-            // an entry with that value as `k2`, so one whose `k2` is not
-            // the cell's has a newer entry behind it (pushing it again
-            // would only duplicate work that entry does).
+            // a later push superseded (pushing those again, as the
+            // paper's `U.Update` would, only duplicates the live entry's
+            // work).
             let top = loop {
                 match self.open.peek() {
                     None => break None,
                     Some(Reverse(e)) => {
-                        let n = self.node(e.cell);
-                        if n.g == n.rhs || e.k2 != n.g.min(n.rhs) {
+                        if !is_live(self.node(e.cell), e) {
                             self.open.pop();
                             work += 1;
                         } else {
@@ -417,20 +419,20 @@ impl DStarLite {
         Ok((self.stats, done))
     }
 
-    /// Drops stale open-list entries once they outnumber the live ones:
-    /// lazy deletion leaves an entry behind each time a cell's key changes,
-    /// and entries above the start's key never reach the top. An entry is
-    /// live when its cell is inconsistent and its `k2` is the cell's
-    /// `min(g, rhs)` (every change of that value pushes a new entry). In
-    /// place: no allocation.
+    /// Drops stale open-list entries ([`is_live`]) once they outnumber
+    /// the live ones: lazy deletion leaves an entry behind each time a
+    /// cell's key changes, and entries above the start's key never reach
+    /// the top. In place: no allocation.
     fn compact(&mut self) {
         if self.open.len() <= self.compact_at {
             return;
         }
         let (nodes, width) = (&self.nodes, self.width);
         self.open.retain(|Reverse(e)| {
-            let n = nodes.get(e.cell as usize % width, e.cell as usize / width);
-            n.g != n.rhs && e.k2 == n.g.min(n.rhs)
+            is_live(
+                nodes.get(e.cell as usize % width, e.cell as usize / width),
+                e,
+            )
         });
         self.compact_at = (2 * self.open.len()).max(COMPACT_MIN);
     }
@@ -583,6 +585,17 @@ impl DStarLite {
         }
         self.open.push(Reverse(e));
     }
+}
+
+/// Whether `e` is its cell's live entry, given the cell's node `n`: the
+/// cell is inconsistent and `e`'s `k2` is its `min(g, rhs)`. Every change
+/// that makes a cell inconsistent, or moves its `min(g, rhs)` while it is,
+/// pushes an entry with that value as `k2`, so an entry with another `k2`
+/// has a newer one behind it, and an entry of a consistent cell has no
+/// work left.
+#[inline]
+fn is_live(n: Node, e: &Entry) -> bool {
+    n.g != n.rhs && e.k2 == n.g.min(n.rhs)
 }
 
 /// Octile distance at weight 1 between two cells.

@@ -843,6 +843,7 @@ pub fn simulate(
     }
     let final_distance_m = (walker.position - to.1).norm();
     let time_s = started_t.map_or(0.0, |s| walker.t_s - s);
+    let cue_changes = cue_changes_by_kind.total();
     let arrived = match opts.guide {
         Guide::System => said_arrived && final_distance_m <= 0.5,
         Guide::Cane => final_distance_m <= 0.5,
@@ -921,9 +922,9 @@ pub fn simulate(
         stages_p99_ms,
         planner_expansions: Quantiles::of(&expansions),
         repair_pending_frames: repair_pending,
-        cue_changes: cue_changes_by_kind.total(),
+        cue_changes,
         cue_changes_per_min: if time_s > 0.0 {
-            cue_changes_by_kind.total() as f64 / (time_s / 60.0)
+            cue_changes as f64 / (time_s / 60.0)
         } else {
             0.0
         },
