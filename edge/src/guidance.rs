@@ -491,6 +491,25 @@ impl CueGenerator {
         self.history_len += 1;
     }
 
+    /// The turn toward a needed rotation `theta_rad` (positive to the
+    /// right) given at `t_s` in place of a Straight the hysteresis gave
+    /// inside its band, when walking straight on is not safe (the
+    /// navigator's motion check refused it) and turning toward the
+    /// waypoint is: the turn then goes on, as any turn does, until the
+    /// user faces the waypoint within θ1. Straight within θ1 of it.
+    pub fn correct(&mut self, theta_rad: f64, t_s: f64) -> Cue {
+        let cue = if theta_rad > self.config.theta1_rad {
+            Cue::TurnRight
+        } else if theta_rad < -self.config.theta1_rad {
+            Cue::TurnLeft
+        } else {
+            Cue::Straight
+        };
+        self.current = cue;
+        self.record(t_s, cue);
+        cue
+    }
+
     /// Stop & Scan at `t_s`.
     pub fn stop(&mut self, t_s: f64) -> Cue {
         self.current = Cue::StopScan;

@@ -601,10 +601,31 @@ impl Navigator {
         // cue, turns' arcs included).
         let moving = matches!(out.cue, Cue::Straight | Cue::TurnLeft | Cue::TurnRight);
         self.note_band_reference(position);
-        let refused = stop.is_none()
+        let mut refused = stop.is_none()
             && self.config.motion_check
             && moving
             && !self.motion_is_clear(frame.t_s, position, heading, out.cue);
+        // A Straight walked inside the hysteresis band, off the waypoint's
+        // line, can be unsafe where the line itself is not (a gap's edge
+        // ahead): turn toward the waypoint then, if that is clear, rather
+        // than stop.
+        if refused
+            && out.cue == Cue::Straight
+            && let Some(w) = out.waypoint
+        {
+            let theta = rotation_to(position, heading, w.at) + self.cues.last_pending_rotation();
+            let turn = if theta > 0.0 {
+                Cue::TurnRight
+            } else {
+                Cue::TurnLeft
+            };
+            if theta.abs() > self.cues.config().theta1_rad
+                && self.motion_is_clear(frame.t_s, position, heading, turn)
+            {
+                out.cue = self.cues.correct(theta, frame.t_s);
+                refused = false;
+            }
+        }
         if refused && self.config.hold_refusals {
             let rest = frame.t_s + self.cues.time_to_rest(frame.t_s);
             self.hold_stop(rest, StopReason::ObstacleAhead);
@@ -1988,6 +2009,45 @@ mod tests {
     }
 
     #[test]
+    fn a_straight_off_the_waypoints_line_that_would_meet_an_obstacle_turns_toward_it() {
+        // The user model has walked Straight for 2 s to (5, 5) facing +x;
+        // the goal lies 12 degrees to the left, inside the hysteresis band,
+        // so the paper's rule keeps Straight. A post mapped 0.87 m ahead and
+        // 0.17 m to the right is beyond the alert's reach but nearer than
+        // the user needs to stop: walking on along +x is refused. The line
+        // to the waypoint passes it 0.36 m off, and a turn toward it (an
+        // arc, from walking speed) is clear: the cue is Turn left, which
+        // goes on, not Stop & Scan.
+        let config = NavigatorConfig {
+            start_scan_s: 0.0,
+            ..NavigatorConfig::default()
+        };
+        let post = [Vector2::new(5.86, 4.81)];
+        let (mut nav, rgb, depth, pose) = on_known_floor_with(navigator_with(config), &post);
+        let left = 12f64.to_radians();
+        nav.set_goal(Vector2::new(5.0 + 4.0 * left.cos(), 5.0 + 4.0 * left.sin()));
+        cued_for_two_seconds(&mut nav, Cue::Straight);
+        let here = Vector2::new(5.0, 5.0);
+        assert!(!nav.motion_is_clear(2.0, here, 0.0, Cue::Straight));
+        assert!(
+            !nav.alert
+                .obstacle_ahead(&nav.gtm, here, Vector2::new(1.0, 0.0))
+        );
+        assert!(nav.motion_is_clear(2.0, here, 0.0, Cue::TurnLeft));
+        let out = nav.step(&posed(2.0, &rgb, &depth, pose));
+        let w = out.waypoint.expect("a waypoint");
+        let theta = rotation_to(here, 0.0, w.at);
+        assert!(
+            theta < -nav.cues.config().theta1_rad && theta > -nav.cues.config().theta2_rad,
+            "inside the band: {:.1} deg",
+            theta.to_degrees()
+        );
+        assert_eq!((out.cue, out.stop), (Cue::TurnLeft, None));
+        let next = nav.step(&posed(2.0 + 1.0 / 30.0, &rgb, &depth, pose));
+        assert_eq!((next.cue, next.stop), (Cue::TurnLeft, None));
+    }
+
+    #[test]
     fn a_refused_cue_holds_stop_and_scan_until_the_user_stands_still() {
         // The user model has walked Straight for 2 s (at 1 m/s) to (5, 5)
         // facing +x, with a wall mapped 0.35 m ahead and the goal to the
@@ -1996,9 +2056,16 @@ mod tests {
         // later (0.3 s reaction, then braking); the body stays put here,
         // as if the user stopped at once.
         let frames = |hold_refusals: bool| {
+            // Without the approach's margin, which would choose a waypoint
+            // further round (more than 90 degrees: a sharp turn, stopped
+            // for its own reason), not the turn this refuses.
             let config = NavigatorConfig {
                 start_scan_s: 0.0,
                 hold_refusals,
+                waypoint: WaypointConfig {
+                    approach_margin_m: 0.0,
+                    ..WaypointConfig::default()
+                },
                 ..NavigatorConfig::default()
             };
             let (mut nav, rgb, depth, pose) =

@@ -15,7 +15,11 @@
 //!   the candidates, the cheapest the user can walk toward without the
 //!   proximity alert stopping them wins ([`ProximityAlert`]): in a narrow
 //!   gap, a waypoint approached at an angle ends with the wall or chair
-//!   beside the gap within the alert's reach, and no Straight comes.
+//!   beside the gap within the alert's reach, and no Straight comes. Of
+//!   those, one whose straight approach keeps the body's centre
+//!   `approach_margin_m` beyond the blocked band is preferred where there
+//!   is one: a Straight is walked up to θ2 off its line, and the motion
+//!   check refuses an approach along the band's edge a few degrees off.
 //!
 //! The waypoint is kept until one of the paper's triggers fires: the user
 //! moved or turned more than a threshold since it was chosen, it is no
@@ -67,6 +71,16 @@ pub struct WaypointConfig {
     pub update_rotation_rad: f64,
     /// Re-select within this distance of the waypoint, m.
     pub reached_m: f64,
+    /// Of the candidates, prefer one whose straight approach keeps the
+    /// body's centre this much beyond the blocked band's edge (or no nearer
+    /// than the user stands now, if that is nearer), m: 0.07, what a
+    /// Straight walked θ1 (5 degrees) off the line drifts to the side over
+    /// the 0.8 m the motion check's user model takes to stop from walking
+    /// speed. Without it the approach ran along the band's edge, and the
+    /// motion check refused the Straight as soon as the user faced a few
+    /// degrees toward the wall (course, Door 1 -> Door 2, seed 1: seven
+    /// refusals in 1.2 m beside the corridor's wall, 14 cue changes).
+    pub approach_margin_m: f64,
 }
 
 impl Default for WaypointConfig {
@@ -80,6 +94,7 @@ impl Default for WaypointConfig {
             update_motion_m: 1.0,
             update_rotation_rad: 30f64.to_radians(),
             reached_m: 0.4,
+            approach_margin_m: 0.07,
         }
     }
 }
@@ -184,6 +199,21 @@ impl MapView<'_> {
                 j += sj;
             }
         }
+    }
+
+    /// Whether the body's centre, walking the straight line from `from` to
+    /// `to` (both included), stays at least `need_m` from every obstacle
+    /// (the interpolated distance of [`ChamferMap::clearance_at`], sampled
+    /// every half cell; off the map counts as not clear).
+    pub fn line_keeps_clearance(&self, from: Vector2<f64>, to: Vector2<f64>, need_m: f64) -> bool {
+        let d = to - from;
+        let steps = (d.norm() / (0.5 * self.gtm.cell_m())).ceil().max(1.0) as usize;
+        (0..=steps).all(|k| {
+            let p = from + d * (k as f64 / steps as f64);
+            self.chamfer
+                .clearance_at(self.gtm, p)
+                .is_some_and(|c| c >= need_m)
+        })
     }
 }
 
@@ -297,8 +327,11 @@ impl WaypointSelector {
     /// Equation (5)'s waypoint: of the cells around D1 (known floor,
     /// unblocked, visible from the user), the cheapest whose approach is
     /// clear of the proximity alert ([`ProximityAlert::approach_is_clear`],
-    /// up to `reached_m` before it, where the next waypoint takes over);
-    /// if no approach is clear, the cheapest visible one (the alert then
+    /// up to `reached_m` before it, where the next waypoint takes over)
+    /// and keeps `approach_margin_m` beyond the blocked band
+    /// ([`MapView::line_keeps_clearance`]); if none keeps the margin, the
+    /// cheapest whose approach is clear; if no approach is clear, the
+    /// cheapest visible one (the alert then
     /// stops the user, as it must). A waypoint whose approach ends with the
     /// alert firing leads into a narrow gap at an angle the body cannot
     /// turn out of: facing the gap from its entrance would put the wall or
@@ -363,21 +396,31 @@ impl WaypointSelector {
         self.candidates
             .sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let mut fallback = None;
+        let mut clear = None;
         let mut chosen = None;
+        let roomy = map.weights.blocked_within_m(cell_m) + c.approach_margin_m;
+        let need = map
+            .chamfer
+            .clearance_at(map.gtm, user)
+            .map_or(roomy, |here| here.min(roomy));
         for &(_, _, cell) in &self.candidates {
             if !map.visible(here, cell, user, blind) {
                 continue;
             }
             fallback.get_or_insert(cell);
-            if map
+            if !map
                 .alert
                 .approach_is_clear(map.gtm, map.chamfer, user, centre(cell), c.reached_m)
             {
+                continue;
+            }
+            clear.get_or_insert(cell);
+            if map.line_keeps_clearance(user, centre(cell), need) {
                 chosen = Some(cell);
                 break;
             }
         }
-        let cell = chosen.or(fallback)?;
+        let cell = chosen.or(clear).or(fallback)?;
         Some(Waypoint {
             cell,
             at: centre(cell),
@@ -423,6 +466,11 @@ mod tests {
                 }
             }
         }
+        with_layers(gtm)
+    }
+
+    /// `gtm` with its chamfer distances and the planner's weights.
+    fn with_layers(gtm: GlobalMap) -> (GlobalMap, ChamferMap, PlanningWeights) {
         let weights = PlanningWeights::new(WeightConfig::default(), &gtm);
         let mut chamfer = ChamferMap::new(&gtm, weights.needed_chamfer_cells());
         chamfer.update(&gtm);
@@ -634,6 +682,70 @@ mod tests {
             Selection::New
         );
         assert_eq!(sel.current(), Some(w));
+    }
+
+    #[test]
+    fn the_approach_keeps_a_margin_beyond_the_band_where_there_is_room() {
+        // Open floor; the plan runs straight east along y = 1.5 m, and posts
+        // 0.33 m beside it at x = 2.5 m (outside the blocked band's 0.30 m,
+        // inside the margin's 0.37 m). D1 is the path's end.
+        let choose = |posts: &[Vector2<f64>], approach_margin_m: f64| {
+            let mut gtm = GlobalMap::new(5.0, 3.0, 0.05, FusionRule::default());
+            gtm.begin_update();
+            for j in 0..gtm.height() {
+                for i in 0..gtm.width() {
+                    for _ in 0..30 {
+                        gtm.observe(i, j, gtm.rule().miss);
+                    }
+                }
+            }
+            for &p in posts {
+                let (i, j) = gtm.cell_of(p).expect("inside");
+                for _ in 0..30 {
+                    gtm.observe(i, j, gtm.rule().hit);
+                }
+            }
+            let (gtm, chamfer, weights) = with_layers(gtm);
+            let map = MapView {
+                gtm: &gtm,
+                chamfer: &chamfer,
+                weights: &weights,
+                alert: &ALERT,
+            };
+            let user = Vector2::new(1.025, 1.525);
+            let start = gtm.cell_of(user).expect("inside");
+            let path: Vec<_> = (start.0..=90).map(|i| (i, start.1)).collect();
+            let mut sel = WaypointSelector::new(WaypointConfig {
+                approach_margin_m,
+                ..WaypointConfig::default()
+            });
+            assert_eq!(sel.select(&map, &path, user, 0.0, &|_| 0.0), Selection::New);
+            let w = sel.current().expect("chosen");
+            let roomy =
+                weights.blocked_within_m(0.05) + WaypointConfig::default().approach_margin_m;
+            let clear = ALERT.approach_is_clear(&gtm, &chamfer, user, w.at, 0.4);
+            let d1_m = (w.at - gtm.centre(w.d1)).norm();
+            (w, clear, map.line_keeps_clearance(user, w.at, roomy), d1_m)
+        };
+        let margin = WaypointConfig::default().approach_margin_m;
+        let north = [Vector2::new(2.5, 1.855)];
+        // Without the margin: equation (5)'s cheapest, D1 itself, on a clear
+        // approach that passes the post inside the margin.
+        let (plain, clear, roomy, _) = choose(&north, 0.0);
+        assert_eq!(plain.cell, plain.d1);
+        assert!(clear && !roomy);
+        // With it: another cell around the same D1, on a roomier line.
+        let (w, clear, roomy, d1_m) = choose(&north, margin);
+        assert_eq!(w.d1, plain.d1);
+        assert_ne!(w.cell, plain.cell);
+        assert!(clear && roomy && d1_m <= 0.5 + 1e-9, "{w:?}");
+        // With a post on the other side too no line has that room: the
+        // cheapest clear approach, as without the margin.
+        let both = [north[0], Vector2::new(2.5, 1.195)];
+        let (plain, ..) = choose(&both, 0.0);
+        let (w, clear, roomy, _) = choose(&both, margin);
+        assert_eq!(w, plain);
+        assert!(clear && !roomy);
     }
 
     #[test]
