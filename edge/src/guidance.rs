@@ -42,7 +42,9 @@ pub enum StopReason {
     /// No destination set.
     NoGoal,
     /// The way on turns more than [`SHARP_TURN_RAD`] from where a walking
-    /// user faces: they stop first, and turn on the spot.
+    /// user faces, or a new turn leads toward a waypoint inside the circle
+    /// its arc would walk (which the arc never comes nearer): they stop
+    /// first, and turn on the spot.
     SharpTurn,
 }
 

@@ -863,9 +863,22 @@ impl Navigator {
         out.cue = self.cues.steer_predicted_facing(theta, t_s, facing_blocked);
         // A sharp turn starting while the user walks: stop first, until
         // the user model stands, and then turn on the spot (an arc that
-        // long passes what stands beside the user, below the view).
+        // long passes what stands beside the user, below the view). So too
+        // a new turn toward a waypoint inside the circle its arc would walk
+        // (radius: turning speed over turn rate), which the arc never comes
+        // nearer. Measured reason (course, 20 pairs x 2 seeds): all four
+        // collisions ended such arcs, toward waypoints 0.02-0.2 m away
+        // round a tight corner (one a 4 s loop into a wall); with the stop
+        // first, none.
         let turning = matches!(out.cue, Cue::TurnLeft | Cue::TurnRight);
-        if turning && before == Cue::Straight && theta.abs() > SHARP_TURN_RAD {
+        let cue_config = self.cues.config();
+        let arc_radius = cue_config.user_turn_speed_mps / cue_config.user_turn_rate_rps;
+        let inside_arc = (w.at - position).norm()
+            < 2.0 * arc_radius * theta.abs().min(std::f64::consts::FRAC_PI_2).sin();
+        if turning
+            && ((before == Cue::Straight && theta.abs() > SHARP_TURN_RAD)
+                || (before != out.cue && inside_arc))
+        {
             let rest = self.cues.time_to_rest(t_s);
             if rest > self.cues.config().reaction_s + MOVING_REST_S {
                 self.hold_stop(t_s + rest, StopReason::SharpTurn);
@@ -2006,6 +2019,33 @@ mod tests {
         nav.set_goal(Vector2::new(1.0, 5.5));
         let out = nav.step(&posed(0.0, &rgb, &depth, pose));
         assert_eq!((out.cue, out.stop), (Cue::TurnLeft, None));
+    }
+
+    #[test]
+    fn a_turn_toward_a_waypoint_inside_its_arc_stops_the_user_first() {
+        // Walking Straight for 2 s (the user model at 1 m/s), the goal
+        // changes to one 70 degrees to the left: 5 m away, a turn at once,
+        // walked as an arc; 0.45 m away, inside the circle that arc would
+        // walk (0.29 m radius: within 0.54 m at 70 degrees), which it never
+        // comes nearer, Stop & Scan until the model stands, then the turn.
+        let first = |distance_m: f64| {
+            let (mut nav, rgb, depth, pose) = on_known_floor(&[]);
+            nav.set_goal(Vector2::new(15.0, 5.0));
+            let x = walk_straight_for_two_seconds(&mut nav, &rgb, &depth, pose);
+            let left = 70f64.to_radians();
+            let at = Vector2::new(x + distance_m * left.cos(), 5.0 + distance_m * left.sin());
+            nav.set_goal(at);
+            let rest = nav.cues.time_to_rest(2.0);
+            let out = nav.step(&posed(2.0, &rgb, &depth, along_x(pose, x)));
+            let w = out.waypoint.map(|w| (w.at - Vector2::new(x, 5.0)).norm());
+            (out.cue, out.stop, w, rest)
+        };
+        let (cue, stop, w, _) = first(5.0);
+        assert_eq!((cue, stop), (Cue::TurnLeft, None), "{w:?}");
+        let (cue, stop, w, rest) = first(0.45);
+        assert!(w.is_some_and(|d| d < 0.54), "{w:?}");
+        assert!(rest > 0.6, "the model walks: {rest:.2} s to stand");
+        assert_eq!((cue, stop), (Cue::StopScan, Some(StopReason::SharpTurn)));
     }
 
     #[test]
