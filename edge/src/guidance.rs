@@ -493,20 +493,18 @@ impl CueGenerator {
         self.history_len += 1;
     }
 
-    /// The turn toward a needed rotation `theta_rad` (positive to the
-    /// right) given at `t_s` in place of a Straight the hysteresis gave
-    /// inside its band, when walking straight on is not safe (the
-    /// navigator's motion check refused it) and turning toward the
-    /// waypoint is: the turn then goes on, as any turn does, until the
-    /// user faces the waypoint within θ1. Straight within θ1 of it.
-    pub fn correct(&mut self, theta_rad: f64, t_s: f64) -> Cue {
-        let cue = if theta_rad > self.config.theta1_rad {
-            Cue::TurnRight
-        } else if theta_rad < -self.config.theta1_rad {
-            Cue::TurnLeft
-        } else {
-            Cue::Straight
-        };
+    /// `turn` (Turn left or right) at `t_s` in place of a Straight the
+    /// hysteresis gave inside its band, when walking straight on is not
+    /// safe (the navigator's motion check refused it) and turning toward
+    /// the waypoint is: the turn then goes on, as any turn does, until the
+    /// user faces the waypoint within θ1.
+    pub fn turn_instead(&mut self, t_s: f64, turn: Cue) -> Cue {
+        debug_assert!(matches!(turn, Cue::TurnLeft | Cue::TurnRight));
+        self.give(t_s, turn)
+    }
+
+    /// Makes `cue`, given at `t_s`, the current cue.
+    fn give(&mut self, t_s: f64, cue: Cue) -> Cue {
         self.current = cue;
         self.record(t_s, cue);
         cue
@@ -514,16 +512,12 @@ impl CueGenerator {
 
     /// Stop & Scan at `t_s`.
     pub fn stop(&mut self, t_s: f64) -> Cue {
-        self.current = Cue::StopScan;
-        self.record(t_s, Cue::StopScan);
-        Cue::StopScan
+        self.give(t_s, Cue::StopScan)
     }
 
     /// Arrived at `t_s`.
     pub fn arrive(&mut self, t_s: f64) -> Cue {
-        self.current = Cue::Arrived;
-        self.record(t_s, Cue::Arrived);
-        Cue::Arrived
+        self.give(t_s, Cue::Arrived)
     }
 }
 

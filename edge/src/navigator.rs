@@ -622,7 +622,7 @@ impl Navigator {
             if theta.abs() > self.cues.config().theta1_rad
                 && self.motion_is_clear(frame.t_s, position, heading, turn)
             {
-                out.cue = self.cues.correct(theta, frame.t_s);
+                out.cue = self.cues.turn_instead(frame.t_s, turn);
                 refused = false;
             }
         }
@@ -871,16 +871,18 @@ impl Navigator {
         // round a tight corner (one a 4 s loop into a wall); with the stop
         // first, none.
         let turning = matches!(out.cue, Cue::TurnLeft | Cue::TurnRight);
-        let cue_config = self.cues.config();
-        let arc_radius = cue_config.user_turn_speed_mps / cue_config.user_turn_rate_rps;
-        let inside_arc = (w.at - position).norm()
-            < 2.0 * arc_radius * theta.abs().min(std::f64::consts::FRAC_PI_2).sin();
+        let cue_config = *self.cues.config();
+        let inside_arc = || {
+            let arc_radius = cue_config.user_turn_speed_mps / cue_config.user_turn_rate_rps;
+            (w.at - position).norm()
+                < 2.0 * arc_radius * theta.abs().min(std::f64::consts::FRAC_PI_2).sin()
+        };
         if turning
             && ((before == Cue::Straight && theta.abs() > SHARP_TURN_RAD)
-                || (before != out.cue && inside_arc))
+                || (before != out.cue && inside_arc()))
         {
             let rest = self.cues.time_to_rest(t_s);
-            if rest > self.cues.config().reaction_s + MOVING_REST_S {
+            if rest > cue_config.reaction_s + MOVING_REST_S {
                 self.hold_stop(t_s + rest, StopReason::SharpTurn);
                 return Some(StopReason::SharpTurn);
             }

@@ -686,9 +686,10 @@ mod tests {
 
     #[test]
     fn the_approach_keeps_a_margin_beyond_the_band_where_there_is_room() {
-        // Open floor; the plan runs straight east along y = 1.5 m, and posts
-        // 0.33 m beside it at x = 2.5 m (outside the blocked band's 0.30 m,
-        // inside the margin's 0.37 m). D1 is the path's end.
+        // Open floor; the plan runs straight east along y = 1.525 m, and
+        // posts 0.35 m beside it (cell centres) at x = 2.5 m: outside the
+        // blocked band's 0.30 m, inside the margin's 0.37 m. D1 is the
+        // path's end.
         let choose = |posts: &[Vector2<f64>], approach_margin_m: f64| {
             let mut gtm = GlobalMap::new(5.0, 3.0, 0.05, FusionRule::default());
             gtm.begin_update();
