@@ -45,6 +45,7 @@ use crate::mapping::traversability::{TraversabilityConfig, TraversabilityMap};
 use crate::mapping::voxel_map::{VoxelConfig, VoxelMap};
 use crate::odometry::{Health, OdometryConfig, TrackingState, VisualOdometry};
 use crate::planning::dstar_lite::DStarLite;
+use crate::planning::hidden_floor::{HiddenFloor, HiddenFloorQuery};
 use crate::planning::proximity::ProximityAlert;
 use crate::planning::waypoint::{MapView, Selection, Waypoint, WaypointConfig, WaypointSelector};
 use crate::planning::weights::{PlanningWeights, WeightConfig};
@@ -106,6 +107,10 @@ pub struct NavigatorConfig {
     /// fountain (0.95 m tall, 0.5 m beside the start), Straight toward it
     /// on 39 frames and a collision, on both trips from there.
     pub start_scan_s: f64,
+    /// Stop & Scan where the floor the body is about to walk over holds a
+    /// patch no frame has seen, wide enough to hide an obstacle
+    /// ([`crate::planning::hidden_floor`]), or `None`: never.
+    pub hidden_floor_scan: Option<HiddenFloorScan>,
     /// Check every cue that moves the user against the map with the user
     /// model (`Navigator::motion_is_clear`); `false` only to measure
     /// without it.
@@ -167,9 +172,46 @@ impl Default for NavigatorConfig {
             floor_levelling_gain: Some(0.05),
             gravity_levelling: Some(GravityConfig::default()),
             start_scan_s: 2.0,
+            hidden_floor_scan: Some(HiddenFloorScan::default()),
             motion_check: true,
             hold_refusals: true,
             penalise_stuck_s: Some(8.0),
+        }
+    }
+}
+
+/// When floor no frame has seen stops the user for a scan
+/// ([`NavigatorConfig::hidden_floor_scan`]).
+///
+/// The defaults are the cheapest of those measured that still stop the
+/// office's Open-plan office -> Restroom walk (seed 1) short of the
+/// unmapped trash bin: every one tried did (0.6-1.1 m ahead, 0.25-0.45 m
+/// squares, 1-2 s scans, one per 1-3 m); on the course's 60 runs (20
+/// pairs x 3 seeds) they cost 3.4 s a trip against 5.9 s for 1.1 m, 0.25
+/// m, 2 s, 1 m (README, "Closed-loop results").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HiddenFloorScan {
+    /// How far ahead of the body's centre a Straight looks, m (0.8: the
+    /// user model's stopping distance from walking speed, reaction
+    /// included).
+    pub ahead_m: f64,
+    /// The side of the hidden square that counts, m (0.35: the smallest
+    /// sample obstacle, the course's water fountain, 0.35 m deep).
+    pub patch_m: f64,
+    /// The longest scan, s, after the user stands (one sweep of the
+    /// walker's head, tilted down); it ends as soon as the patch is seen.
+    pub scan_s: f64,
+    /// At most one scan per this much walked, m.
+    pub every_m: f64,
+}
+
+impl Default for HiddenFloorScan {
+    fn default() -> Self {
+        HiddenFloorScan {
+            ahead_m: 0.8,
+            patch_m: 0.35,
+            scan_s: 1.0,
+            every_m: 2.0,
         }
     }
 }
@@ -328,6 +370,12 @@ pub struct Navigator {
     /// The first scan for a new destination: `Some(None)` until it starts,
     /// then until when it lasts, s.
     start_scan: Option<Option<f64>>,
+    /// Where the last hidden-floor scan started.
+    hidden_scan_at: Option<Vector2<f64>>,
+    /// Until when the running hidden-floor scan may last, s.
+    hidden_scan_until: Option<f64>,
+    /// The hidden-floor search's scratch space.
+    hidden_floor: HiddenFloor,
     /// Inside the blocked band, the clearance the motion check holds the
     /// user to, m ([`Navigator::note_band_reference`]).
     band_reference_m: Option<f64>,
@@ -384,6 +432,9 @@ impl Navigator {
             penalty: None,
             last_estimate: None,
             start_scan: None,
+            hidden_scan_at: None,
+            hidden_scan_until: None,
+            hidden_floor: HiddenFloor::default(),
             band_reference_m: None,
             gravity: config.gravity_levelling.map(GravityLevelling::new),
             heading_unsure: false,
@@ -396,6 +447,8 @@ impl Navigator {
         self.planned = false;
         self.waypoints.clear();
         self.start_scan = Some(None);
+        self.hidden_scan_at = None;
+        self.hidden_scan_until = None;
         self.stuck = None;
         self.penalty = None;
         self.weights.clear_penalties(&self.gtm, &self.chamfer);
@@ -905,6 +958,11 @@ impl Navigator {
             self.start_scan = None;
         }
         let walking = heading + self.cues.last_pending_rotation();
+        if out.cue != Cue::Straight {
+            self.hidden_scan_until = None;
+        } else if self.hidden_floor_scan(t_s, position, along(walking)) {
+            return Some(StopReason::MapUnknownAhead);
+        }
         if out.cue == Cue::Straight
             && (facing_blocked
                 || self
@@ -915,6 +973,58 @@ impl Navigator {
             return Some(StopReason::ObstacleAhead);
         }
         None
+    }
+
+    /// Whether a Straight for a user at `position` walking along `forward`
+    /// is held for a hidden-floor scan: one is configured, and either a
+    /// scan runs (until the patch is seen or its time is up: the user
+    /// comes to rest, and the head tilts down and sweeps), or the last
+    /// started at least its `every_m` away and the floor ahead holds a
+    /// hidden patch, which starts one. Any other cue ends a scan.
+    fn hidden_floor_scan(
+        &mut self,
+        t_s: f64,
+        position: Vector2<f64>,
+        forward: Vector2<f64>,
+    ) -> bool {
+        let Some(scan) = self.config.hidden_floor_scan else {
+            return false;
+        };
+        if let Some(until) = self.hidden_scan_until {
+            if t_s < until && self.hidden_patch(scan, position, forward) {
+                return true;
+            }
+            self.hidden_scan_until = None;
+            return false;
+        }
+        let due = self
+            .hidden_scan_at
+            .is_none_or(|at| (position - at).norm() >= scan.every_m);
+        if due && self.hidden_patch(scan, position, forward) {
+            self.hidden_scan_at = Some(position);
+            self.hidden_scan_until = Some(t_s + self.cues.time_to_rest(t_s) + scan.scan_s);
+            return true;
+        }
+        false
+    }
+
+    /// Whether the floor `scan.ahead_m` ahead of `position` along `forward`
+    /// holds a hidden patch ([`HiddenFloor::patch_ahead`], the body's
+    /// radius to each side).
+    fn hidden_patch(
+        &mut self,
+        scan: HiddenFloorScan,
+        position: Vector2<f64>,
+        forward: Vector2<f64>,
+    ) -> bool {
+        let query = HiddenFloorQuery {
+            position,
+            forward,
+            length_m: scan.ahead_m,
+            half_width_m: self.config.body_radius_m,
+            patch_cells: (scan.patch_m / self.gtm.cell_m()).round().max(1.0) as usize,
+        };
+        self.hidden_floor.patch_ahead(&self.gtm, &query).is_some()
     }
 
     /// Whether `cue`, given at `t_s` to a user at `position` whose body
@@ -1717,6 +1827,81 @@ mod tests {
         nav.set_goal(Vector2::new(15.0, 6.0));
         let out = nav.step(&posed(14.0, &rgb, &depth, pose));
         assert_eq!(out.stop, Some(StopReason::MapUnknownAhead));
+    }
+
+    /// Floor no frame has seen, the footprint of a bin (x 5.4-5.8 m, y
+    /// 4.8-5.2 m) 0.4 m ahead of the user at (5, 5) on otherwise known
+    /// floor, the goal 10 m straight ahead: the cues for 3 s, with the
+    /// patch seen (observed free) from frame `seen_at` on.
+    fn cues_before_hidden_floor(
+        scan: Option<HiddenFloorScan>,
+        seen_at: usize,
+    ) -> Vec<(Cue, Option<StopReason>)> {
+        let (mut nav, k, pose) = navigator_with(NavigatorConfig {
+            start_scan_s: 0.0,
+            hidden_floor_scan: scan,
+            ..NavigatorConfig::default()
+        });
+        let (rgb, depth) = blank(&k);
+        nav.gtm.begin_update();
+        let miss = nav.gtm.rule().miss;
+        let bin = |i: usize, j: usize| (108..116).contains(&i) && (96..104).contains(&j);
+        for j in 40..160 {
+            for i in 0..400 {
+                if !bin(i, j) {
+                    for _ in 0..10 {
+                        nav.gtm.observe(i, j, miss);
+                    }
+                }
+            }
+        }
+        nav.set_goal(Vector2::new(15.0, 5.0));
+        (0..90)
+            .map(|f| {
+                if f == seen_at {
+                    for j in 96..104 {
+                        for i in 108..116 {
+                            for _ in 0..10 {
+                                nav.gtm.observe(i, j, miss);
+                            }
+                        }
+                    }
+                }
+                let out = nav.step(&posed(10.0 + f as f64 / 30.0, &rgb, &depth, pose));
+                (out.cue, out.stop)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn floor_no_frame_has_seen_ahead_holds_a_scan_until_it_is_seen_or_the_scan_is_over() {
+        let scan = (Cue::StopScan, Some(StopReason::MapUnknownAhead));
+        let config = HiddenFloorScan::default();
+        // Never seen: the whole scan (the user already stands: the
+        // reaction time, then the sweep), then on: one scan per place, not
+        // a user held there for good.
+        let cues = cues_before_hidden_floor(Some(config), usize::MAX);
+        let scan_s = CueConfig::default().reaction_s + config.scan_s;
+        let frames = (scan_s * 30.0).round() as usize;
+        assert!(cues[..frames - 1].iter().all(|c| *c == scan), "{cues:?}");
+        assert!(
+            cues[frames + 1..frames + 40]
+                .iter()
+                .all(|c| c.0 == Cue::Straight),
+            "{cues:?}"
+        );
+        // Seen at frame 15 (the head tilted down): the scan ends there
+        // (Straight until the stall check's 1.5 s: the test's user does
+        // not move).
+        let cues = cues_before_hidden_floor(Some(config), 15);
+        assert!(cues[..15].iter().all(|c| *c == scan), "{cues:?}");
+        assert!(
+            cues[15..55].iter().all(|c| c.0 == Cue::Straight),
+            "{cues:?}"
+        );
+        // Without the scan, Straight from the first frame (to the stall).
+        let cues = cues_before_hidden_floor(None, usize::MAX);
+        assert!(cues[..40].iter().all(|c| c.0 == Cue::Straight), "{cues:?}");
     }
 
     /// Cues `cue` to the navigator's user model for 2 s (from rest), so that
