@@ -183,12 +183,12 @@ impl Default for NavigatorConfig {
 /// When floor no frame has seen stops the user for a scan
 /// ([`NavigatorConfig::hidden_floor_scan`]).
 ///
-/// The defaults are the cheapest of those measured that still stop the
-/// office's Open-plan office -> Restroom walk (seed 1) short of the
-/// unmapped trash bin: every one tried did (0.6-1.1 m ahead, 0.25-0.45 m
-/// squares, 1-2 s scans, one per 1-3 m); on the course's 60 runs (20
-/// pairs x 3 seeds) they cost 3.4 s a trip against 5.9 s for 1.1 m, 0.25
-/// m, 2 s, 1 m (README, "Closed-loop results").
+/// Every setting tried stopped the office's Open-plan office -> Restroom
+/// walk (seed 1) short of the unmapped trash bin (0.6-1.1 m ahead,
+/// 0.25-0.45 m squares, 1-2 s scans, one per 1-3 m); of those run on the
+/// course's 60 runs (20 pairs x 3 seeds), the defaults alone kept every
+/// run arriving with no collision, at 5.8 s a trip (README, "Closed-loop
+/// results").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HiddenFloorScan {
     /// How far ahead of the body's centre a Straight looks, m (0.8: the
@@ -201,8 +201,13 @@ pub struct HiddenFloorScan {
     /// The longest scan, s, after the user stands (one sweep of the
     /// walker's head, tilted down); it ends as soon as the patch is seen.
     pub scan_s: f64,
-    /// At most one scan per this much walked, m.
+    /// At most one scan per this much walked, m, unless the user walks
+    /// on in a new direction ...
     pub every_m: f64,
+    /// ... this far from the last scan's, rad (30 degrees, the waypoint's
+    /// re-selection angle: a turn toward a new waypoint points the body at
+    /// floor the last scan did not look at).
+    pub turn_rad: f64,
 }
 
 impl Default for HiddenFloorScan {
@@ -212,6 +217,7 @@ impl Default for HiddenFloorScan {
             patch_m: 0.35,
             scan_s: 1.0,
             every_m: 2.0,
+            turn_rad: 30f64.to_radians(),
         }
     }
 }
@@ -370,8 +376,9 @@ pub struct Navigator {
     /// The first scan for a new destination: `Some(None)` until it starts,
     /// then until when it lasts, s.
     start_scan: Option<Option<f64>>,
-    /// Where the last hidden-floor scan started.
-    hidden_scan_at: Option<Vector2<f64>>,
+    /// Where the last hidden-floor scan started, and the walking
+    /// direction then (a unit vector).
+    hidden_scan_at: Option<(Vector2<f64>, Vector2<f64>)>,
     /// Until when the running hidden-floor scan may last, s.
     hidden_scan_until: Option<f64>,
     /// The hidden-floor search's scratch space.
@@ -958,9 +965,7 @@ impl Navigator {
             self.start_scan = None;
         }
         let walking = heading + self.cues.last_pending_rotation();
-        if out.cue != Cue::Straight {
-            self.hidden_scan_until = None;
-        } else if self.hidden_floor_scan(t_s, position, along(walking)) {
+        if self.hidden_floor_scan(t_s, position, along(walking), out.cue == Cue::Straight) {
             return Some(StopReason::MapUnknownAhead);
         }
         if out.cue == Cue::Straight
@@ -975,33 +980,48 @@ impl Navigator {
         None
     }
 
-    /// Whether a Straight for a user at `position` walking along `forward`
-    /// is held for a hidden-floor scan: one is configured, and either a
-    /// scan runs (until the patch is seen or its time is up: the user
-    /// comes to rest, and the head tilts down and sweeps), or the last
-    /// started at least its `every_m` away and the floor ahead holds a
-    /// hidden patch, which starts one. Any other cue ends a scan.
+    /// Whether the cue for a user at `position` walking along `forward`
+    /// (`straight`: the cue is Straight) is held for a hidden-floor scan:
+    /// one is configured, and either a scan runs (until the patch is seen
+    /// or its time is up: the user comes to rest, and the head tilts down
+    /// and sweeps), or the cue is Straight, the last scan started at least
+    /// its `every_m` away and the floor ahead holds a hidden patch, which
+    /// starts one. Walking
+    /// `scan.turn_rad` away from the last scan's direction is new floor
+    /// ahead too: a scan is due again.
     fn hidden_floor_scan(
         &mut self,
         t_s: f64,
         position: Vector2<f64>,
         forward: Vector2<f64>,
+        straight: bool,
     ) -> bool {
         let Some(scan) = self.config.hidden_floor_scan else {
             return false;
         };
         if let Some(until) = self.hidden_scan_until {
-            if t_s < until && self.hidden_patch(scan, position, forward) {
+            // A running scan holds whatever the cue, looking along its own
+            // direction: a turn toward a new waypoint would point the head
+            // away from the floor it scans, and the walk after it passes
+            // that floor (office, Open-plan office -> Restroom, seed 1: a
+            // scan cut after 0.1 s by a turn of 13 degrees, then Straight
+            // past the unmapped bin's corner 6 mm from the body).
+            let along = self.hidden_scan_at.map_or(forward, |(_, f)| f);
+            if t_s < until && self.hidden_patch(scan, position, along) {
                 return true;
             }
             self.hidden_scan_until = None;
             return false;
         }
-        let due = self
-            .hidden_scan_at
-            .is_none_or(|at| (position - at).norm() >= scan.every_m);
+        if !straight {
+            return false;
+        }
+        let forward = forward.try_normalize(1e-9).unwrap_or(forward);
+        let due = self.hidden_scan_at.is_none_or(|(at, along)| {
+            (position - at).norm() >= scan.every_m || along.dot(&forward) < scan.turn_rad.cos()
+        });
         if due && self.hidden_patch(scan, position, forward) {
-            self.hidden_scan_at = Some(position);
+            self.hidden_scan_at = Some((position, forward));
             self.hidden_scan_until = Some(t_s + self.cues.time_to_rest(t_s) + scan.scan_s);
             return true;
         }
@@ -1836,6 +1856,7 @@ mod tests {
     fn cues_before_hidden_floor(
         scan: Option<HiddenFloorScan>,
         seen_at: usize,
+        replan_at: usize,
     ) -> Vec<(Cue, Option<StopReason>)> {
         let (mut nav, k, pose) = navigator_with(NavigatorConfig {
             start_scan_s: 0.0,
@@ -1858,6 +1879,13 @@ mod tests {
         nav.set_goal(Vector2::new(15.0, 5.0));
         (0..90)
             .map(|f| {
+                if f == replan_at {
+                    // The plan turns 40 degrees left (a new goal, the
+                    // scans' state kept): the cue becomes a turn.
+                    let kept = (nav.start_scan, nav.hidden_scan_at, nav.hidden_scan_until);
+                    nav.set_goal(Vector2::new(8.0, 7.5));
+                    (nav.start_scan, nav.hidden_scan_at, nav.hidden_scan_until) = kept;
+                }
                 if f == seen_at {
                     for j in 96..104 {
                         for i in 108..116 {
@@ -1880,7 +1908,7 @@ mod tests {
         // Never seen: the whole scan (the user already stands: the
         // reaction time, then the sweep), then on: one scan per place, not
         // a user held there for good.
-        let cues = cues_before_hidden_floor(Some(config), usize::MAX);
+        let cues = cues_before_hidden_floor(Some(config), usize::MAX, usize::MAX);
         let scan_s = CueConfig::default().reaction_s + config.scan_s;
         let frames = (scan_s * 30.0).round() as usize;
         assert!(cues[..frames - 1].iter().all(|c| *c == scan), "{cues:?}");
@@ -1893,14 +1921,19 @@ mod tests {
         // Seen at frame 15 (the head tilted down): the scan ends there
         // (Straight until the stall check's 1.5 s: the test's user does
         // not move).
-        let cues = cues_before_hidden_floor(Some(config), 15);
+        let cues = cues_before_hidden_floor(Some(config), 15, usize::MAX);
         assert!(cues[..15].iter().all(|c| *c == scan), "{cues:?}");
         assert!(
             cues[15..55].iter().all(|c| c.0 == Cue::Straight),
             "{cues:?}"
         );
+        // A turn cued during the scan does not end it (the head would
+        // leave the floor it scans); the turn comes when the scan is over.
+        let cues = cues_before_hidden_floor(Some(config), usize::MAX, 20);
+        assert!(cues[..frames - 1].iter().all(|c| *c == scan), "{cues:?}");
+        assert_eq!(cues[frames + 1].0, Cue::TurnLeft, "{cues:?}");
         // Without the scan, Straight from the first frame (to the stall).
-        let cues = cues_before_hidden_floor(None, usize::MAX);
+        let cues = cues_before_hidden_floor(None, usize::MAX, usize::MAX);
         assert!(cues[..40].iter().all(|c| c.0 == Cue::Straight), "{cues:?}");
     }
 
