@@ -1937,6 +1937,44 @@ mod tests {
         assert!(cues[..40].iter().all(|c| c.0 == Cue::Straight), "{cues:?}");
     }
 
+    #[test]
+    fn a_hidden_floor_scan_is_due_again_after_a_turn_of_30_degrees_not_in_place() {
+        let (mut nav, _, _) = navigator_with(NavigatorConfig::default());
+        let config = HiddenFloorScan::default();
+        // Known floor around the user at (5, 5) but a hidden 0.6 m square
+        // (x 5.3-5.9 m, y 4.8-5.4 m) ahead, wide enough to lie ahead along
+        // east and along 20 or 35 degrees left of it.
+        nav.gtm.begin_update();
+        let miss = nav.gtm.rule().miss;
+        for j in 40..160 {
+            for i in 0..400 {
+                if !((106..118).contains(&i) && (96..108).contains(&j)) {
+                    for _ in 0..10 {
+                        nav.gtm.observe(i, j, miss);
+                    }
+                }
+            }
+        }
+        let at = Vector2::new(5.0, 5.0);
+        let along = |deg: f64| Vector2::new(deg.to_radians().cos(), deg.to_radians().sin());
+        assert!(nav.hidden_floor_scan(0.0, at, along(0.0), true), "starts");
+        assert!(nav.hidden_floor_scan(1.0, at, along(0.0), false), "holds");
+        let over = 1.0 + CueConfig::default().reaction_s + config.scan_s;
+        assert!(!nav.hidden_floor_scan(over, at, along(0.0), true), "over");
+        assert!(
+            !nav.hidden_floor_scan(over + 0.1, at, along(0.0), true),
+            "not again here"
+        );
+        assert!(
+            !nav.hidden_floor_scan(over + 0.2, at, along(20.0), true),
+            "20 degrees"
+        );
+        assert!(
+            nav.hidden_floor_scan(over + 0.3, at, along(35.0), true),
+            "35 degrees"
+        );
+    }
+
     /// Cues `cue` to the navigator's user model for 2 s (from rest), so that
     /// at 2 s the model's user is acting on it.
     fn cued_for_two_seconds(nav: &mut Navigator, cue: Cue) {
