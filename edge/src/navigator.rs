@@ -980,15 +980,14 @@ impl Navigator {
         None
     }
 
-    /// Whether the cue for a user at `position` walking along `forward`
-    /// (`straight`: the cue is Straight) is held for a hidden-floor scan:
-    /// one is configured, and either a scan runs (until the patch is seen
-    /// or its time is up: the user comes to rest, and the head tilts down
-    /// and sweeps), or the cue is Straight, the last scan started at least
-    /// its `every_m` away and the floor ahead holds a hidden patch, which
-    /// starts one. Walking
-    /// `scan.turn_rad` away from the last scan's direction is new floor
-    /// ahead too: a scan is due again.
+    /// Whether the cue for a user at `position` walking along `forward` (a
+    /// unit vector; `straight`: the cue is Straight) is held for a
+    /// hidden-floor scan: one is configured, and either a scan runs (until
+    /// the patch is seen or its time is up: the user comes to rest, and
+    /// the head tilts down and sweeps), or the cue is Straight, a scan is
+    /// due (the last started `every_m` away, or `turn_rad` from the
+    /// walking direction: new floor ahead) and the floor ahead holds a
+    /// hidden patch, which starts one.
     fn hidden_floor_scan(
         &mut self,
         t_s: f64,
@@ -1005,7 +1004,7 @@ impl Navigator {
             // away from the floor it scans, and the walk after it passes
             // that floor (office, Open-plan office -> Restroom, seed 1: a
             // scan cut after 0.1 s by a turn of 13 degrees, then Straight
-            // past the unmapped bin's corner 6 mm from the body).
+            // past the unmapped bin's corner 3 mm from the body).
             let along = self.hidden_scan_at.map_or(forward, |(_, f)| f);
             if t_s < until && self.hidden_patch(scan, position, along) {
                 return true;
@@ -1016,7 +1015,6 @@ impl Navigator {
         if !straight {
             return false;
         }
-        let forward = forward.try_normalize(1e-9).unwrap_or(forward);
         let due = self.hidden_scan_at.is_none_or(|(at, along)| {
             (position - at).norm() >= scan.every_m || along.dot(&forward) < scan.turn_rad.cos()
         });
@@ -1723,20 +1721,29 @@ mod tests {
         on_known_floor_with(navigator(), obstacles)
     }
 
+    /// Observes free, 10 times each, the cells of the known-floor band
+    /// (x 0-20 m, y 2-8 m) that `which` picks.
+    fn observe_free(nav: &mut Navigator, which: impl Fn(usize, usize) -> bool) {
+        let miss = nav.gtm.rule().miss;
+        for j in 40..160 {
+            for i in 0..400 {
+                if which(i, j) {
+                    for _ in 0..10 {
+                        nav.gtm.observe(i, j, miss);
+                    }
+                }
+            }
+        }
+    }
+
     fn on_known_floor_with(
         (mut nav, k, pose): (Navigator, Intrinsics, Isometry3<f64>),
         obstacles: &[Vector2<f64>],
     ) -> (Navigator, Vec<u8>, Vec<u16>, Isometry3<f64>) {
         let (rgb, depth) = blank(&k);
         nav.gtm.begin_update();
-        let (miss, hit) = (nav.gtm.rule().miss, nav.gtm.rule().hit);
-        for j in 40..160 {
-            for i in 0..400 {
-                for _ in 0..10 {
-                    nav.gtm.observe(i, j, miss);
-                }
-            }
-        }
+        observe_free(&mut nav, |_, _| true);
+        let hit = nav.gtm.rule().hit;
         for &p in obstacles {
             let (i, j) = nav.gtm.cell_of(p).expect("inside");
             for _ in 0..20 {
@@ -1865,17 +1872,8 @@ mod tests {
         });
         let (rgb, depth) = blank(&k);
         nav.gtm.begin_update();
-        let miss = nav.gtm.rule().miss;
         let bin = |i: usize, j: usize| (108..116).contains(&i) && (96..104).contains(&j);
-        for j in 40..160 {
-            for i in 0..400 {
-                if !bin(i, j) {
-                    for _ in 0..10 {
-                        nav.gtm.observe(i, j, miss);
-                    }
-                }
-            }
-        }
+        observe_free(&mut nav, |i, j| !bin(i, j));
         nav.set_goal(Vector2::new(15.0, 5.0));
         (0..90)
             .map(|f| {
@@ -1887,13 +1885,7 @@ mod tests {
                     (nav.start_scan, nav.hidden_scan_at, nav.hidden_scan_until) = kept;
                 }
                 if f == seen_at {
-                    for j in 96..104 {
-                        for i in 108..116 {
-                            for _ in 0..10 {
-                                nav.gtm.observe(i, j, miss);
-                            }
-                        }
-                    }
+                    observe_free(&mut nav, bin);
                 }
                 let out = nav.step(&posed(10.0 + f as f64 / 30.0, &rgb, &depth, pose));
                 (out.cue, out.stop)
@@ -1945,16 +1937,9 @@ mod tests {
         // (x 5.3-5.9 m, y 4.8-5.4 m) ahead, wide enough to lie ahead along
         // east and along 20 or 35 degrees left of it.
         nav.gtm.begin_update();
-        let miss = nav.gtm.rule().miss;
-        for j in 40..160 {
-            for i in 0..400 {
-                if !((106..118).contains(&i) && (96..108).contains(&j)) {
-                    for _ in 0..10 {
-                        nav.gtm.observe(i, j, miss);
-                    }
-                }
-            }
-        }
+        observe_free(&mut nav, |i, j| {
+            !((106..118).contains(&i) && (96..108).contains(&j))
+        });
         let at = Vector2::new(5.0, 5.0);
         let along = |deg: f64| Vector2::new(deg.to_radians().cos(), deg.to_radians().sin());
         assert!(nav.hidden_floor_scan(0.0, at, along(0.0), true), "starts");

@@ -18,8 +18,8 @@ use wayfinder_api::CellState;
 
 use crate::mapping::global_map::GlobalMap;
 
-/// The search's scratch space, kept between calls (no allocation after the
-/// first call of the largest size).
+/// The search's scratch space, kept between calls (the first call makes
+/// room for any heading: none allocates after it).
 #[derive(Debug, Default, Clone)]
 pub struct HiddenFloor {
     /// Summed-area table of the hidden cells over the search's box,
@@ -145,6 +145,7 @@ fn occluded(gtm: &GlobalMap, from: Vector2<f64>, to: Vector2<f64>) -> bool {
 mod tests {
     use super::*;
     use wayfinder_api::FusionRule;
+    use wayfinder_api::map_tiles::{Tile, TileId};
 
     /// A rectangle of cells: its lowest and highest corner, inclusive.
     type CellBox = ((usize, usize), (usize, usize));
@@ -260,6 +261,18 @@ mod tests {
             assert_eq!(search.patch_ahead(&gtm, &query), None);
             assert_eq!(search.sums.capacity(), room, "at {deg} degrees");
         }
+    }
+
+    #[test]
+    fn floor_the_shared_map_knows_as_free_is_not_hidden() {
+        // The bin's square, never seen here, but free in the shared map's
+        // tile 0 (cells 0-63): another wearable walked there.
+        let mut gtm = map_with_hidden(&[((40, 40), (47, 47))]);
+        assert!(ahead_of(&gtm, (1.5, 2.2), (1.0, 0.0), 5), "unknown to all");
+        let mut tile = Tile::unknown(TileId { tx: 0, ty: 0 });
+        tile.cells.fill(gtm.rule().min);
+        assert!(gtm.apply_shared(&tile) > 0);
+        assert!(!ahead_of(&gtm, (1.5, 2.2), (1.0, 0.0), 5), "shared: free");
     }
 
     #[test]
