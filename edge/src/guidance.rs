@@ -172,6 +172,9 @@ pub struct CueGenerator {
     /// When [`steer_predicted`](CueGenerator::steer_predicted) was last
     /// called, s.
     last_t_s: f64,
+    /// The current turn is a veer ([`CueGenerator::veer`]): the
+    /// hysteresis goes on from Straight, not from the turn.
+    veering: bool,
 }
 
 /// Cue changes remembered for the user model (a cue change on every frame
@@ -203,6 +206,7 @@ impl CueGenerator {
             history_len: 0,
             last_pending_rad: 0.0,
             last_t_s: f64::NEG_INFINITY,
+            veering: false,
         }
     }
 
@@ -251,22 +255,26 @@ impl CueGenerator {
     /// ([`pending_rotation`](CueGenerator::pending_rotation)); a prediction
     /// that passes the waypoint gives Straight.
     pub fn steer_predicted(&mut self, theta_rad: f64, t_s: f64) -> Cue {
-        self.steer_predicted_facing(theta_rad, t_s, false)
+        self.steer_predicted_facing(theta_rad, t_s, |_| false)
     }
 
     /// [`steer_predicted`](CueGenerator::steer_predicted) for a user whose
-    /// present facing may be blocked (`facing_blocked`: an obstacle within
-    /// the proximity alert's reach the way the body faces now). A turn then
-    /// does not end yet, even when the turn still to come would leave the
-    /// user facing the waypoint: a user quicker than the model stops
-    /// turning sooner, and Straight would send them into what they face.
-    /// The turn goes on until the body faces clear floor; the overshoot is
-    /// corrected by the next cues.
+    /// present facing may be blocked. `keep_turning(pending)` is asked
+    /// when a turn would end now, with the rotation still to come (rad,
+    /// counter-clockwise): whether it must go on (the navigator's answer:
+    /// the body faces an obstacle within the proximity alert's reach now,
+    /// unless ending the turn now leaves the walking line clear where
+    /// going on until the body faces clear floor would not). A turn that
+    /// must go on does not end, even when the turn still to come would
+    /// leave the user facing the waypoint: a user quicker than the model
+    /// stops turning sooner, and Straight would send them into what they
+    /// face. The turn goes on until the body faces clear floor; the
+    /// overshoot is corrected by the next cues.
     pub fn steer_predicted_facing(
         &mut self,
         theta_rad: f64,
         t_s: f64,
-        facing_blocked: bool,
+        keep_turning: impl FnOnce(f64) -> bool,
     ) -> Cue {
         let pending = self.pending_rotation(t_s);
         self.last_pending_rad = pending;
@@ -276,6 +284,12 @@ impl CueGenerator {
         } else {
             predicted
         };
+        // A veer is not a turn toward the waypoint: the band does not hold
+        // it (it would hold a turn away until θ2), it ends on the first
+        // frame the navigator lets Straight stand.
+        if std::mem::take(&mut self.veering) {
+            self.current = Cue::Straight;
+        }
         let before = self.current;
         let mut cue = self.steer(theta);
         // A turn that has reached the Straight band ends on the frame that
@@ -292,7 +306,7 @@ impl CueGenerator {
             _ => false,
         };
         let turning = matches!(before, Cue::TurnLeft | Cue::TurnRight);
-        if cue == Cue::Straight && (short || (turning && facing_blocked)) {
+        if cue == Cue::Straight && (short || (turning && keep_turning(pending))) {
             cue = before;
             self.current = before;
         }
@@ -368,6 +382,42 @@ impl CueGenerator {
         Some(first_t.max(t_s - PREDICTION_HISTORY_S))
     }
 
+    /// The user model's speed at `t_s`, m/s, from every cue remembered (at
+    /// rest before the first): a turn keeps a walking user's arc speed for
+    /// as long as it lasts, so a prediction that starts
+    /// [`PREDICTION_HISTORY_S`] back must not start at rest. (It did: two
+    /// seconds into a long left turn begun at walking pace the model
+    /// turned the user on the spot, the walker walked the arc on at 0.3
+    /// m/s, and the motion check passed the arc into the course's chair.)
+    /// Exact for the model's ramps: within a cue's interval the speed runs
+    /// at its acceleration or deceleration toward the cue's target.
+    fn model_speed_at(&self, t_s: f64) -> f64 {
+        let c = &self.config;
+        let history = &self.history[..self.history_len];
+        let mut v: f64 = 0.0;
+        for (k, &(given, cue)) in history.iter().enumerate() {
+            let from = given + c.reaction_s;
+            if from >= t_s {
+                break;
+            }
+            let to = history
+                .get(k + 1)
+                .map_or(t_s, |&(next, _)| (next + c.reaction_s).min(t_s));
+            let dt = (to - from).max(0.0);
+            let target = match cue {
+                Cue::Straight => c.user_walk_speed_mps,
+                Cue::TurnLeft | Cue::TurnRight => c.user_turn_speed_mps.min(v),
+                Cue::StopScan | Cue::Arrived => 0.0,
+            };
+            v = if target > v {
+                (v + c.user_accel_mps2 * dt).min(target)
+            } else {
+                (v - c.user_decel_mps2 * dt).max(target)
+            };
+        }
+        v
+    }
+
     /// The speed (m/s) and counter-clockwise turn rate (rad/s) the user
     /// model acts on at `tau` if `cue` is given at `t_s` and held for
     /// `hold_s`, then Stop & Scan: the cues remembered before the reaction
@@ -428,7 +478,7 @@ impl CueGenerator {
         let c = &self.config;
         let dt = MOTION_STEP_S;
         let mut tau = self.model_start(t_s).map_or(t_s, |t| t.min(t_s));
-        let (mut v, mut w) = (0.0, 0.0);
+        let (mut v, mut w) = (self.model_speed_at(tau), 0.0);
         let (mut at, mut heading) = (Vector2::zeros(), 0.0);
         let end = t_s + c.reaction_s + hold_s;
         // At most this long after the last command (slowing from any speed
@@ -503,8 +553,28 @@ impl CueGenerator {
         self.give(t_s, turn)
     }
 
+    /// `turn` (Turn left or right) at `t_s` in place of a Straight the
+    /// hysteresis gave inside its band, away from the waypoint's side or
+    /// with the waypoint within θ1: walking straight on would bring the
+    /// body nearer the obstacle beside it than the navigator's motion check
+    /// allows, and standing still would not change that (the same Straight
+    /// refused frame after frame, a stop on every one). Unlike
+    /// [`turn_instead`](CueGenerator::turn_instead) the turn is not held by
+    /// the hysteresis: the next [`steer_predicted`] goes on from Straight,
+    /// so the veer lasts only while the navigator gives it again, frame by
+    /// frame, until a Straight (with the rotation still to come) is safe.
+    ///
+    /// [`steer_predicted`]: CueGenerator::steer_predicted
+    pub fn veer(&mut self, t_s: f64, turn: Cue) -> Cue {
+        debug_assert!(matches!(turn, Cue::TurnLeft | Cue::TurnRight));
+        let cue = self.give(t_s, turn);
+        self.veering = true;
+        cue
+    }
+
     /// Makes `cue`, given at `t_s`, the current cue.
     fn give(&mut self, t_s: f64, cue: Cue) -> Cue {
+        self.veering = false;
         self.current = cue;
         self.record(t_s, cue);
         cue
@@ -651,7 +721,7 @@ mod tests {
             g.steer_predicted(deg(-40.0), 0.0);
             g.steer_predicted(deg(-27.0), 0.5);
             g.steer_predicted(deg(-25.0), 0.5 + 1.0 / 30.0);
-            g.steer_predicted_facing(deg(-23.0), 0.5 + 2.0 / 30.0, facing_blocked)
+            g.steer_predicted_facing(deg(-23.0), 0.5 + 2.0 / 30.0, |_| facing_blocked)
         };
         assert_eq!(turn_to_there(false), Cue::Straight);
         // But the body faces an obstacle now: a quicker user would walk
@@ -661,7 +731,10 @@ mod tests {
         // proximity alert stops the user (that is the navigator's part).
         let mut g = CueGenerator::new(CueConfig::default());
         g.stop(0.0);
-        assert_eq!(g.steer_predicted_facing(deg(2.0), 1.0, true), Cue::Straight);
+        assert_eq!(
+            g.steer_predicted_facing(deg(2.0), 1.0, |_| true),
+            Cue::Straight
+        );
     }
 
     #[test]
@@ -740,6 +813,56 @@ mod tests {
             // through the turn.
             assert!(end.x > 0.4 && side * end.y > 0.05, "{end}");
         }
+    }
+
+    #[test]
+    fn a_turn_begun_walking_is_still_an_arc_long_after_the_models_window() {
+        // Straight from 0 s, a left turn from 2 s; at 6 s the turn has
+        // lasted longer than the model's history window, which starts in
+        // it. Held for 0.5 s more, then Stop & Scan: the body walks the
+        // arc on at the turn's speed (0.3 m/s, for 0.8 s and the braking),
+        // not on the spot.
+        let mut g = CueGenerator::new(CueConfig::default());
+        assert_eq!(g.steer_predicted(0.0, 0.0), Cue::Straight);
+        g.turn_instead(2.0, Cue::TurnLeft);
+        assert!(6.0 - PREDICTION_HISTORY_S > 2.0 + g.config().reaction_s);
+        let mut end = Vector2::zeros();
+        g.predict_motion(6.0, Cue::TurnLeft, 0.5, |p, _| {
+            end = p;
+            true
+        });
+        assert!(end.norm() > 0.2, "{end}");
+        // Standing (Stop & Scan for 2 s), then turning for as long: on the
+        // spot.
+        g.stop(7.0);
+        g.turn_instead(9.0, Cue::TurnLeft);
+        g.predict_motion(13.0, Cue::TurnLeft, 0.5, |p, _| {
+            end = p;
+            true
+        });
+        assert!(end.norm() < 1e-12, "{end}");
+    }
+
+    #[test]
+    fn a_veer_ends_on_the_next_straight_where_a_turn_instead_goes_on() {
+        // Straight, then a left turn in its place for one frame; the
+        // waypoint is 8 degrees to the right, inside the band. A turn
+        // instead is a turn toward the waypoint for the hysteresis, which
+        // holds it inside the band: a left turn away would go on to θ2. A
+        // veer is not: the band goes on from Straight.
+        let after = |veer: bool| {
+            let mut g = CueGenerator::new(CueConfig::default());
+            assert_eq!(g.steer_predicted(deg(1.0), 0.0), Cue::Straight);
+            let given = if veer {
+                g.veer(1.0 / 30.0, Cue::TurnLeft)
+            } else {
+                g.turn_instead(1.0 / 30.0, Cue::TurnLeft)
+            };
+            assert_eq!(given, Cue::TurnLeft);
+            g.steer_predicted(deg(8.0), 2.0 / 30.0)
+        };
+        assert_eq!(after(true), Cue::Straight);
+        assert_eq!(after(false), Cue::TurnLeft);
     }
 
     #[test]

@@ -684,6 +684,19 @@ impl Navigator {
             {
                 out.cue = self.cues.turn_instead(frame.t_s, turn);
                 refused = false;
+            } else if theta.abs() < self.cues.config().theta2_rad
+                // Else, the waypoint within θ1 or its side not clear, a
+                // veer away from the obstacle beside the user: a user
+                // standing still before a refused Straight is refused
+                // again, frame after frame (course, Door 1 -> Door 2, seed
+                // 1: 7 s and 14 cue changes beside a chair, each refusal
+                // 0-1 mm below the motion check's floor on the chamfer's
+                // steps, until the estimate drifted).
+                && let Some(away) = self.veer_away(position, heading)
+                && self.motion_is_clear(frame.t_s, position, heading, away)
+            {
+                out.cue = self.cues.veer(frame.t_s, away);
+                refused = false;
             }
         }
         if refused && self.config.hold_refusals {
@@ -920,7 +933,16 @@ impl Navigator {
             .obstacle_ahead(&self.gtm, position, along(heading));
         let theta = rotation_to(position, heading, w.at);
         let before = self.cues.current();
-        out.cue = self.cues.steer_predicted_facing(theta, t_s, facing_blocked);
+        // A turn that has brought the body to face an obstacle goes on
+        // until it faces clear floor (`keep_turning`), but not when that
+        // would carry the walking line past the clear directions into
+        // another obstacle while ending now leaves it clear.
+        let (gtm, alert) = (&self.gtm, &self.alert);
+        out.cue = self.cues.steer_predicted_facing(theta, t_s, |pending| {
+            keep_turning(facing_blocked, heading, pending, |a| {
+                alert.obstacle_ahead(gtm, position, along(a))
+            })
+        });
         // A sharp turn starting while the user walks: stop first, until
         // the user model stands, and then turn on the spot (an arc that
         // long passes what stands beside the user, below the view). So too
@@ -1074,6 +1096,24 @@ impl Navigator {
                 .clearance_at(&self.gtm, p)
                 .is_some_and(|c| c >= floor)
         })
+    }
+
+    /// The turn away from the obstacle nearest a user at `position` facing
+    /// `heading`: toward the side where the map's clearance, one cell to
+    /// either side of the body's centre, is the larger; `None` where the
+    /// two are equal (an obstacle dead ahead: no side is away) or off the
+    /// map.
+    fn veer_away(&self, position: Vector2<f64>, heading: f64) -> Option<Cue> {
+        let left = self.gtm.cell_m() * Vector2::new(-heading.sin(), heading.cos());
+        let on_left = self.chamfer.clearance_at(&self.gtm, position + left)?;
+        let on_right = self.chamfer.clearance_at(&self.gtm, position - left)?;
+        if on_left > on_right {
+            Some(Cue::TurnLeft)
+        } else if on_right > on_left {
+            Some(Cue::TurnRight)
+        } else {
+            None
+        }
     }
 
     /// Notes, for the user at `position`, the clearance the motion check
@@ -1301,6 +1341,50 @@ pub const RETRACT_RADIUS_M: f64 = 2.0;
 
 /// A bump this near one taken back is the same touch again, m.
 pub const SAME_BUMP_M: f64 = 0.3;
+
+/// Whether a turn about to end (the body facing `heading`, rad, with
+/// `pending` rad still to come, counter-clockwise) must go on, given
+/// whether the proximity alert fires for a walking line at an angle
+/// (`blocked`): while the body faces an obstacle (`facing_blocked`) the
+/// turn goes on until it faces clear floor (a user quicker than the model
+/// would stop turning sooner and walk into it), unless ending the turn now
+/// leaves the walking line clear and going on would not: the body faces
+/// clear floor first at the next clear angle in the turn's direction (every
+/// [`CLEAR_FACING_STEP_RAD`], up to a quarter turn), and the rotation still
+/// to come carries the walking line on past it. In a gap whose clear
+/// directions span less than that rotation (about 23 degrees at the user
+/// model's rates) such a turn always overshoots, the alert stops the user,
+/// the next turn overshoots back, and so on: on the course, Entrance ->
+/// Exit door, seed 3, 30 s of it in the 0.6 m gap between the chair and
+/// the north wall. Ended now, the alert stops the user (the body still
+/// faces the obstacle), and the stop leaves them facing the clear line.
+fn keep_turning(
+    facing_blocked: bool,
+    heading: f64,
+    pending: f64,
+    blocked: impl Fn(f64) -> bool,
+) -> bool {
+    if !facing_blocked {
+        return false;
+    }
+    if pending == 0.0 || blocked(heading + pending) {
+        return true;
+    }
+    let step = CLEAR_FACING_STEP_RAD.copysign(pending);
+    let steps = (std::f64::consts::FRAC_PI_2 / CLEAR_FACING_STEP_RAD).round() as usize;
+    match (1..=steps)
+        .map(|k| heading + k as f64 * step)
+        .find(|&a| !blocked(a))
+    {
+        Some(clear) => !blocked(clear + pending),
+        None => true,
+    }
+}
+
+/// The step in which the navigator, deciding whether a turn facing an
+/// obstacle goes on, looks for the first clear facing in the turn's
+/// direction, rad (2 degrees: a frame's turn at 60 deg/s).
+pub const CLEAR_FACING_STEP_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 
 /// How much nearer an obstacle a cue's predicted motion may bring the
 /// body's centre than the motion check's reference (the blocked band's
@@ -2444,6 +2528,85 @@ mod tests {
     }
 
     #[test]
+    fn a_turn_facing_an_obstacle_ends_early_where_going_on_would_overshoot_the_gap() {
+        let deg = |d: f64| d.to_radians();
+        // The alert fires facing below 10 degrees (a chair) and above 28
+        // (a wall): the gap's clear directions span 18 degrees.
+        let gap = |a: f64| a < deg(10.0) || a > deg(28.0);
+        // A left turn from 9.6 degrees with 10 degrees still to come: the
+        // body faces clear floor first at 11.6, and 10 more is 21.6, in
+        // the gap: it goes on.
+        assert!(keep_turning(true, deg(9.6), deg(10.0), gap));
+        // With 18 to come, going on ends at 29.6, past the gap, where
+        // ending now ends at 27.6, inside it: it ends.
+        assert!(!gap(deg(9.6 + 18.0)));
+        assert!(!keep_turning(true, deg(9.6), deg(18.0), gap));
+        // Where ending now would not help (38 degrees, the wall): it goes
+        // on.
+        assert!(keep_turning(true, deg(9.6), deg(28.4), gap));
+        // A post ahead only (clear beyond 10 degrees either way): a right
+        // turn goes on until the body faces clear floor, as before.
+        let post = |a: f64| a.abs() <= deg(10.0);
+        assert!(keep_turning(true, deg(0.0), deg(-20.0), post));
+        // Facing clear floor, or no turn to come: nothing to go on for.
+        assert!(!keep_turning(false, deg(9.6), deg(18.0), gap));
+        assert!(keep_turning(true, deg(9.6), 0.0, gap));
+    }
+
+    #[test]
+    fn a_straight_refused_beside_a_nearer_wall_ahead_veers_away_instead_of_stopping() {
+        // The user stands at (4.99, 5.105) facing +x, 0.30 m from a wall on
+        // the right whose mapped cells step 0.1 m nearer from x = 5 m
+        // (0.28 m beyond: inside the blocked band); the goal lies 0.9
+        // degrees to the left, inside θ1, so Straight is the hysteresis'
+        // cue. Once the user model walks, the 2 cm the body moves before
+        // the next frame can stop it take it nearer the wall than the
+        // motion check allows (the course's refusals: 1-2 cm on, at the
+        // chamfer's steps), and standing still would change nothing: the
+        // same Straight refused, and stopped, again and again. The cue is
+        // a turn to the left (away from the wall), not Stop & Scan.
+        let config = NavigatorConfig {
+            start_scan_s: 0.0,
+            hidden_floor_scan: None,
+            ..NavigatorConfig::default()
+        };
+        let (mut nav, rgb, depth, mut pose) =
+            on_known_floor_with(navigator_with(config), &wandering_wall());
+        let here = Vector2::new(4.99, 5.105);
+        (pose.translation.x, pose.translation.y) = (here.x, here.y);
+        nav.set_goal(Vector2::new(
+            15.0,
+            5.105 + 10.01 * 0.9f64.to_radians().tan(),
+        ));
+        assert!(!nav.motion_is_clear(0.0, here, 0.0, Cue::Straight));
+        let cues: Vec<_> = (0..30)
+            .map(|f| {
+                let out = nav.step(&posed(f as f64 / 30.0, &rgb, &depth, pose));
+                (out.cue, out.stop)
+            })
+            .collect();
+        // Straight while the body moves less than the step's distance,
+        // then the veer; once the rotation still to come makes a Straight
+        // safe, Straight again (the band does not hold the veer). (Later
+        // frames stop: the pose here never turns or moves as the model
+        // says the user does.)
+        let veer = cues
+            .iter()
+            .position(|c| c.0 != Cue::Straight)
+            .expect("a refusal");
+        assert!(
+            veer > 0 && cues[..veer].iter().all(|c| c.1.is_none()),
+            "{cues:?}"
+        );
+        assert_eq!(cues[veer], (Cue::TurnLeft, None), "{cues:?}");
+        let after = cues[veer..]
+            .iter()
+            .position(|c| c.0 != Cue::TurnLeft)
+            .expect("the veer ends");
+        assert_eq!(cues[veer + after], (Cue::Straight, None), "{cues:?}");
+    }
+
+    #[test]
     fn an_unfinished_repair_follows_the_last_path_from_where_the_user_is() {
         let line: Vec<(usize, usize)> = (10..30).map(|i| (i, 5)).collect();
         let free = |_: usize, _: usize| false;
@@ -2490,6 +2653,45 @@ mod tests {
         // band (cells within the inflation cost 40 more each).
         let cost = out.path_cost_m.expect("a plan out");
         assert!((9.5..20.0).contains(&cost), "{cost:.2}");
+    }
+
+    #[test]
+    fn the_plan_takes_a_roomy_passage_round_rather_than_a_gap_the_body_barely_fits() {
+        // A wall across at x = 6 m with two ways through: a 0.6 m gap on
+        // the straight line to the goal (y 4.7-5.3: a 0.5 m body, 5 cm to
+        // spare either side, as beside the course's chair by its north
+        // wall) and a 1 m one 1.5 m to the side (y 6-7).
+        let wall: Vec<Vector2<f64>> = (0..120)
+            .map(|k| 2.025 + 0.05 * k as f64)
+            .filter(|&y| !(4.7..5.3).contains(&y) && !(6.0..7.0).contains(&y))
+            .map(|y| Vector2::new(6.025, y))
+            .collect();
+        let through = |weights: WeightConfig| {
+            let config = NavigatorConfig {
+                weights,
+                ..NavigatorConfig::default()
+            };
+            let (mut nav, rgb, depth, pose) = on_known_floor_with(navigator_with(config), &wall);
+            nav.set_goal(Vector2::new(8.0, 5.0));
+            let out = nav.step(&posed(0.0, &rgb, &depth, pose));
+            assert_eq!(out.stop.filter(|&r| r == StopReason::NoPath), None);
+            let at_wall = nav
+                .path
+                .iter()
+                .map(|&c| nav.gtm.centre(c))
+                .find(|p| (p.x - 6.025).abs() < 0.03)
+                .expect("the path crosses the wall");
+            at_wall.y
+        };
+        // The default: the roomy way round.
+        let y = through(WeightConfig::default());
+        assert!((6.0..7.0).contains(&y), "{y}");
+        // Without the narrow band beyond the blocked band, the gap.
+        let y = through(WeightConfig {
+            inflation_m: 0.30,
+            ..WeightConfig::default()
+        });
+        assert!((4.7..5.3).contains(&y), "{y}");
     }
 
     #[test]

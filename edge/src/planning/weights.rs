@@ -4,12 +4,12 @@
 //!
 //! - blocked (0): within `narrow_m` of a non-traversable cell (the body
 //!   radius: the body cannot be there);
-//! - `narrow_extra` more, within `inflation_m` (the body radius plus a
-//!   margin for the cell size and the pose's error): a path keeps the body
+//! - `narrow_extra` more, within `inflation_m` (the blocked band plus the
+//!   margin the cues need to lead a body through): a path keeps the body
 //!   clear of obstacles by the margin where it can, and squeezes through a
-//!   passage the margin would close (the mobility course's 0.7 m gaps
-//!   beside its chairs leave the body's centre 0.1 m free at 0.30 m, and a
-//!   cell of noise closes them) only where there is no other way;
+//!   passage the margin would close (the mobility course's 0.6 m gap
+//!   between a chair and the north wall leaves the body's centre no room
+//!   beyond the blocked band's 0.30 m) only where there is no other way;
 //! - 1: known free floor;
 //! - `unknown_weight`: not yet seen (passable at a higher cost, so the plan
 //!   can go where the camera has not looked yet, preferring known floor);
@@ -35,15 +35,27 @@ use crate::mapping::tiled_grid::TiledGrid;
 /// Weighting settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WeightConfig {
-    /// Obstacle inflation, m: the user's body radius (0.25 m) plus 5 cm for
-    /// the cell size and pose error. More would close 0.9 m corridors and
-    /// doors (the free band for the body's centre is 0.9 - 2 x 0.3 = 0.3 m
-    /// wide); the proximity alert watches 80 % of the body's width, so a
-    /// path at the inflation distance leaves it 10 cm of slack.
+    /// Obstacle inflation, m: within it a cell costs `narrow_extra` more
+    /// (nearer than `narrow_m`, it is blocked). 0.35 by default: the
+    /// blocked band (0.30) and 5 cm, the least room the cues need to lead
+    /// a body through (a Straight walks up to θ2 off its line; the
+    /// waypoint's approach keeps 7 cm beyond the band where it can). A 0.9
+    /// m corridor or door keeps a 0.2 m band for the body's centre free of
+    /// the extra; the course's 0.6 m gap beside the chair by its north
+    /// wall (a 0.5 m body and 5 cm either side) keeps none, and the plan
+    /// takes the 0.95 m passage on the chair's other side. At 0.30 (no
+    /// narrow band) the plan led through that gap, where a user arriving
+    /// a little off its line was held by turns and alerts that could not
+    /// fit the body in (course, Entrance -> Exit door, seed 3, with the
+    /// cues of 2026-12-24: to the time limit at 0.30, arrived in 54.8 s
+    /// at 0.35; the batches are in the README's "Refusals, gaps and long
+    /// turns").
     pub inflation_m: f64,
     /// Cells nearer than this to an obstacle are blocked, m; between this
     /// and `inflation_m` they cost `narrow_extra` more. 0.30 by default
-    /// (the inflation: no narrow band). At the body's radius (0.25) the
+    /// (the body's radius and 5 cm for the cell size and the pose's
+    /// error; the proximity alert watches 80 % of the body's width, so a
+    /// path at this distance leaves it 10 cm of slack). At the body's radius (0.25) the
     /// course's "no path" stands beside the chairs ended (20 pairs, seed
     /// 1), but the pipeline then allocated once per 40 frames on the office
     /// walk of the allocation test (D* Lite's open list grew past its
@@ -71,7 +83,7 @@ pub struct WeightConfig {
 impl Default for WeightConfig {
     fn default() -> Self {
         WeightConfig {
-            inflation_m: 0.30,
+            inflation_m: 0.35,
             narrow_m: 0.30,
             narrow_extra: 40,
             clearance_m: 0.8,
@@ -283,6 +295,7 @@ mod tests {
         let mut gtm = GlobalMap::new(4.0, 4.0, 0.05, FusionRule::default());
         let w0 = PlanningWeights::new(
             WeightConfig {
+                inflation_m: 0.30,
                 narrow_m: 0.25,
                 ..WeightConfig::default()
             },
