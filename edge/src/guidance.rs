@@ -175,6 +175,9 @@ pub struct CueGenerator {
     /// The current turn is a veer ([`CueGenerator::veer`]): the
     /// hysteresis goes on from Straight, not from the turn.
     veering: bool,
+    /// The user model's speed when the oldest cue remembered took effect,
+    /// m/s (0 until the history drops its first entry).
+    history_base_mps: f64,
 }
 
 /// Cue changes remembered for the user model (a cue change on every frame
@@ -207,6 +210,7 @@ impl CueGenerator {
             last_pending_rad: 0.0,
             last_t_s: f64::NEG_INFINITY,
             veering: false,
+            history_base_mps: 0.0,
         }
     }
 
@@ -255,13 +259,13 @@ impl CueGenerator {
     /// ([`pending_rotation`](CueGenerator::pending_rotation)); a prediction
     /// that passes the waypoint gives Straight.
     pub fn steer_predicted(&mut self, theta_rad: f64, t_s: f64) -> Cue {
-        self.steer_predicted_facing(theta_rad, t_s, |_| false)
+        self.steer_predicted_facing(theta_rad, t_s, |_, _| false)
     }
 
     /// [`steer_predicted`](CueGenerator::steer_predicted) for a user whose
-    /// present facing may be blocked. `keep_turning(pending)` is asked
-    /// when a turn would end now, with the rotation still to come (rad,
-    /// counter-clockwise): whether it must go on (the navigator's answer:
+    /// present facing may be blocked. `keep_turning(turn, pending)` is
+    /// asked when `turn` would end now, with the rotation still to come
+    /// (rad, counter-clockwise): whether it must go on (the navigator's answer:
     /// the body faces an obstacle within the proximity alert's reach now,
     /// unless ending the turn now leaves the walking line clear where
     /// going on until the body faces clear floor would not). A turn that
@@ -274,7 +278,7 @@ impl CueGenerator {
         &mut self,
         theta_rad: f64,
         t_s: f64,
-        keep_turning: impl FnOnce(f64) -> bool,
+        keep_turning: impl FnOnce(Cue, f64) -> bool,
     ) -> Cue {
         let pending = self.pending_rotation(t_s);
         self.last_pending_rad = pending;
@@ -306,7 +310,7 @@ impl CueGenerator {
             _ => false,
         };
         let turning = matches!(before, Cue::TurnLeft | Cue::TurnRight);
-        if cue == Cue::Straight && (short || (turning && keep_turning(pending))) {
+        if cue == Cue::Straight && (short || (turning && keep_turning(before, pending))) {
             cue = before;
             self.current = before;
         }
@@ -383,7 +387,8 @@ impl CueGenerator {
     }
 
     /// The user model's speed at `t_s`, m/s, from every cue remembered (at
-    /// rest before the first): a turn keeps a walking user's arc speed for
+    /// rest before the first cue ever, and at the speed it left the model
+    /// at once it is forgotten): a turn keeps a walking user's arc speed for
     /// as long as it lasts, so a prediction that starts
     /// [`PREDICTION_HISTORY_S`] back must not start at rest. (It did: two
     /// seconds into a long left turn begun at walking pace the model
@@ -394,7 +399,7 @@ impl CueGenerator {
     fn model_speed_at(&self, t_s: f64) -> f64 {
         let c = &self.config;
         let history = &self.history[..self.history_len];
-        let mut v: f64 = 0.0;
+        let mut v = self.history_base_mps;
         for (k, &(given, cue)) in history.iter().enumerate() {
             let from = given + c.reaction_s;
             if from >= t_s {
@@ -458,8 +463,9 @@ impl CueGenerator {
     /// The way the user's body will move if `cue` is given at `t_s`, held
     /// for `hold_s` and followed by Stop & Scan: the model of the user
     /// ([`CueConfig`]'s reaction time, speeds, turn rate and their ramps),
-    /// run from the cues already given (from rest [`PREDICTION_HISTORY_S`]
-    /// back) until the body stands still. `visit` gets each position on the
+    /// run from the cues already given (from [`PREDICTION_HISTORY_S`]
+    /// back, at the model's speed then, not turning) until the body stands
+    /// still. `visit` gets each position on the
     /// way every [`MOTION_STEP_S`], in the body's frame at `t_s` (x
     /// forward, y to the left, metres), with its heading (rad,
     /// counter-clockwise); the first `false` it returns ends the run, and
@@ -536,6 +542,9 @@ impl CueGenerator {
             return;
         }
         if self.history_len == HISTORY {
+            // The speed the dropped cue leaves the model at, where the next
+            // one takes effect.
+            self.history_base_mps = self.model_speed_at(self.history[1].0 + self.config.reaction_s);
             self.history.copy_within(1.., 0);
             self.history_len -= 1;
         }
@@ -570,6 +579,12 @@ impl CueGenerator {
         let cue = self.give(t_s, turn);
         self.veering = true;
         cue
+    }
+
+    /// Whether the current turn is a veer ([`CueGenerator::veer`]), which
+    /// counts as Straight for the hysteresis.
+    pub fn is_veering(&self) -> bool {
+        self.veering
     }
 
     /// Makes `cue`, given at `t_s`, the current cue.
@@ -721,7 +736,7 @@ mod tests {
             g.steer_predicted(deg(-40.0), 0.0);
             g.steer_predicted(deg(-27.0), 0.5);
             g.steer_predicted(deg(-25.0), 0.5 + 1.0 / 30.0);
-            g.steer_predicted_facing(deg(-23.0), 0.5 + 2.0 / 30.0, |_| facing_blocked)
+            g.steer_predicted_facing(deg(-23.0), 0.5 + 2.0 / 30.0, |_, _| facing_blocked)
         };
         assert_eq!(turn_to_there(false), Cue::Straight);
         // But the body faces an obstacle now: a quicker user would walk
@@ -732,7 +747,7 @@ mod tests {
         let mut g = CueGenerator::new(CueConfig::default());
         g.stop(0.0);
         assert_eq!(
-            g.steer_predicted_facing(deg(2.0), 1.0, |_| true),
+            g.steer_predicted_facing(deg(2.0), 1.0, |_, _| true),
             Cue::Straight
         );
     }
@@ -863,6 +878,61 @@ mod tests {
         };
         assert_eq!(after(true), Cue::Straight);
         assert_eq!(after(false), Cue::TurnLeft);
+        // Any cue given after a veer ends it: from Stop & Scan the band
+        // turns toward the waypoint, as from any stop.
+        let mut g = CueGenerator::new(CueConfig::default());
+        g.veer(0.0, Cue::TurnLeft);
+        assert!(g.is_veering());
+        g.stop(1.0 / 30.0);
+        assert!(!g.is_veering());
+        assert_eq!(g.steer_predicted(deg(8.0), 2.0), Cue::TurnRight);
+    }
+
+    #[test]
+    fn a_turn_about_to_end_is_asked_about_with_its_own_way_and_the_rotation_to_come() {
+        let mut g = CueGenerator::new(CueConfig::default());
+        g.steer_predicted(deg(-40.0), 0.0);
+        g.steer_predicted(deg(-27.0), 0.5);
+        g.steer_predicted(deg(-25.0), 0.5 + 1.0 / 30.0);
+        let mut asked = None;
+        let cue = g.steer_predicted_facing(deg(-23.0), 0.5 + 2.0 / 30.0, |turn, pending| {
+            asked = Some((turn, pending));
+            false
+        });
+        assert_eq!(cue, Cue::Straight);
+        let (turn, pending) = asked.expect("asked as the turn would end");
+        assert_eq!(turn, Cue::TurnLeft);
+        assert!(pending > deg(10.0), "{pending}");
+        assert_eq!(pending, g.last_pending_rotation());
+    }
+
+    #[test]
+    fn the_models_speed_ramps_a_reaction_time_after_each_cue() {
+        let mut g = CueGenerator::new(CueConfig::default());
+        g.steer_predicted(0.0, 0.0);
+        assert_eq!(g.model_speed_at(0.3), 0.0);
+        assert!((g.model_speed_at(0.8) - 0.5).abs() < 1e-12);
+        assert!((g.model_speed_at(2.0) - 1.0).abs() < 1e-12);
+        // Stop & Scan at 2 s: full speed until 2.3 s, then 2 m/s^2 down.
+        g.stop(2.0);
+        assert!((g.model_speed_at(2.3) - 1.0).abs() < 1e-12);
+        assert!((g.model_speed_at(2.55) - 0.5).abs() < 1e-12);
+        assert_eq!(g.model_speed_at(3.0), 0.0);
+        // Cues beyond the history's length: the forgotten ones' speed
+        // stays (a turn begun walking, then flips every frame).
+        let mut g = CueGenerator::new(CueConfig::default());
+        g.steer_predicted(0.0, 0.0);
+        for k in 0..2 * HISTORY {
+            let turn = if k % 2 == 0 {
+                Cue::TurnLeft
+            } else {
+                Cue::TurnRight
+            };
+            g.turn_instead(2.0 + k as f64 / 30.0, turn);
+        }
+        let t = 2.0 + (2 * HISTORY) as f64 / 30.0;
+        let arc = g.config().user_turn_speed_mps;
+        assert!((g.model_speed_at(t) - arc).abs() < 1e-12);
     }
 
     #[test]

@@ -932,17 +932,25 @@ impl Navigator {
             .alert
             .obstacle_ahead(&self.gtm, position, along(heading));
         let theta = rotation_to(position, heading, w.at);
-        let before = self.cues.current();
+        // A veer counts as Straight here as for the hysteresis: a turn
+        // after it is a new turn (the sharp-turn and arc rules apply).
+        let before = if self.cues.is_veering() {
+            Cue::Straight
+        } else {
+            self.cues.current()
+        };
         // A turn that has brought the body to face an obstacle goes on
         // until it faces clear floor (`keep_turning`), but not when that
         // would carry the walking line past the clear directions into
         // another obstacle while ending now leaves it clear.
         let (gtm, alert) = (&self.gtm, &self.alert);
-        out.cue = self.cues.steer_predicted_facing(theta, t_s, |pending| {
-            keep_turning(facing_blocked, heading, pending, |a| {
-                alert.obstacle_ahead(gtm, position, along(a))
-            })
-        });
+        out.cue = self
+            .cues
+            .steer_predicted_facing(theta, t_s, |turn, pending| {
+                keep_turning(facing_blocked, heading, turn, pending, |a| {
+                    alert.obstacle_ahead(gtm, position, along(a))
+                })
+            });
         // A sharp turn starting while the user walks: stop first, until
         // the user model stands, and then turn on the spot (an arc that
         // long passes what stands beside the user, below the view). So too
@@ -1079,7 +1087,7 @@ impl Navigator {
     /// a pose's error) may move along or away, not closer.
     ///
     /// Measured (course, 20 pairs, seed 1): holding the user to the
-    /// inflation's margin instead (0.30 m), 3 of the 20 runs stood still
+    /// inflation's margin instead (0.30 m then), 3 of the 20 runs stood still
     /// beside a chair or the water fountain until the time limit, every
     /// cue refused (a margin leaves the body's centre 0.1 m of the 0.7 m
     /// gaps there); relaxed to the plan's own clearance over the next 1.5
@@ -1174,13 +1182,15 @@ impl Navigator {
         }
         self.straight_since = None;
         self.hold_stop(t_s + self.config.alert_hold_s, StopReason::ObstacleAhead);
-        // Standing within the inflation of what is mapped, the stall is
+        // Standing within the blocked band of what is mapped, the stall is
         // explained by it (the body touches a mapped wall or chair); a bump
-        // then would only wall the user in.
+        // then would only wall the user in. (Not the inflation's wider
+        // band: 0.35 m leaves the body 10 cm from the wall, and a stall
+        // there is against something unmapped.)
         let explained = self
             .gtm
             .cell_of(position)
-            .is_none_or(|(i, j)| self.chamfer.units(i, j) < self.weights.inflation_units());
+            .is_none_or(|(i, j)| self.chamfer.units(i, j) < self.weights.blocked_units());
         if !explained {
             self.bump = Some((position, heading));
         }
@@ -1342,14 +1352,15 @@ pub const RETRACT_RADIUS_M: f64 = 2.0;
 /// A bump this near one taken back is the same touch again, m.
 pub const SAME_BUMP_M: f64 = 0.3;
 
-/// Whether a turn about to end (the body facing `heading`, rad, with
-/// `pending` rad still to come, counter-clockwise) must go on, given
+/// Whether `turn` (Turn left or right), about to end with the body facing
+/// `heading` (rad) and `pending` rad still to come (counter-clockwise),
+/// must go on, given
 /// whether the proximity alert fires for a walking line at an angle
 /// (`blocked`): while the body faces an obstacle (`facing_blocked`) the
 /// turn goes on until it faces clear floor (a user quicker than the model
 /// would stop turning sooner and walk into it), unless ending the turn now
 /// leaves the walking line clear and going on would not: the body faces
-/// clear floor first at the next clear angle in the turn's direction (every
+/// clear floor first at the next clear angle in `turn`'s direction (every
 /// [`CLEAR_FACING_STEP_RAD`], up to a quarter turn), and the rotation still
 /// to come carries the walking line on past it. In a gap whose clear
 /// directions span less than that rotation (about 23 degrees at the user
@@ -1361,16 +1372,23 @@ pub const SAME_BUMP_M: f64 = 0.3;
 fn keep_turning(
     facing_blocked: bool,
     heading: f64,
+    turn: Cue,
     pending: f64,
     blocked: impl Fn(f64) -> bool,
 ) -> bool {
     if !facing_blocked {
         return false;
     }
-    if pending == 0.0 || blocked(heading + pending) {
+    if blocked(heading + pending) {
         return true;
     }
-    let step = CLEAR_FACING_STEP_RAD.copysign(pending);
+    // The turn goes on its own way (just after a flip, the rotation still
+    // to come may point the old way).
+    let step = match turn {
+        Cue::TurnLeft => CLEAR_FACING_STEP_RAD,
+        Cue::TurnRight => -CLEAR_FACING_STEP_RAD,
+        _ => return true,
+    };
     let steps = (std::f64::consts::FRAC_PI_2 / CLEAR_FACING_STEP_RAD).round() as usize;
     match (1..=steps)
         .map(|k| heading + k as f64 * step)
@@ -2536,21 +2554,42 @@ mod tests {
         // A left turn from 9.6 degrees with 10 degrees still to come: the
         // body faces clear floor first at 11.6, and 10 more is 21.6, in
         // the gap: it goes on.
-        assert!(keep_turning(true, deg(9.6), deg(10.0), gap));
+        let left = Cue::TurnLeft;
+        assert!(keep_turning(true, deg(9.6), left, deg(10.0), gap));
         // With 18 to come, going on ends at 29.6, past the gap, where
         // ending now ends at 27.6, inside it: it ends.
         assert!(!gap(deg(9.6 + 18.0)));
-        assert!(!keep_turning(true, deg(9.6), deg(18.0), gap));
+        assert!(!keep_turning(true, deg(9.6), left, deg(18.0), gap));
+        // Just after a flip to the left the rotation still to come may
+        // still point right (-15 degrees): the turn's own way is searched.
+        // With a second opening beyond 60 degrees, a left turn from 35
+        // faces clear floor first at 61, and 15 less is 46, the wall: it
+        // ends (walking at 20, in the gap); a right turn would face clear
+        // floor at 27, and 12 is clear: it goes on.
+        let two = |a: f64| gap(a) && a < deg(60.0);
+        assert!(!keep_turning(true, deg(35.0), left, deg(-15.0), two));
+        assert!(keep_turning(
+            true,
+            deg(35.0),
+            Cue::TurnRight,
+            deg(-15.0),
+            two
+        ));
         // Where ending now would not help (38 degrees, the wall): it goes
         // on.
-        assert!(keep_turning(true, deg(9.6), deg(28.4), gap));
+        assert!(keep_turning(true, deg(9.6), left, deg(28.4), gap));
         // A post ahead only (clear beyond 10 degrees either way): a right
         // turn goes on until the body faces clear floor, as before.
         let post = |a: f64| a.abs() <= deg(10.0);
-        assert!(keep_turning(true, deg(0.0), deg(-20.0), post));
-        // Facing clear floor, or no turn to come: nothing to go on for.
-        assert!(!keep_turning(false, deg(9.6), deg(18.0), gap));
-        assert!(keep_turning(true, deg(9.6), 0.0, gap));
+        assert!(keep_turning(
+            true,
+            deg(0.0),
+            Cue::TurnRight,
+            deg(-20.0),
+            post
+        ));
+        // Facing clear floor: nothing to go on for.
+        assert!(!keep_turning(false, deg(9.6), left, deg(18.0), gap));
     }
 
     #[test]

@@ -2,8 +2,9 @@
 //! the cell's state and its chamfer distance to obstacles, kept up to date
 //! incrementally and reporting which cells changed (for D* Lite).
 //!
-//! - blocked (0): within `narrow_m` of a non-traversable cell (the body
-//!   radius: the body cannot be there);
+//! - blocked (0): within `narrow_m` of a non-traversable cell (the body's
+//!   radius and 5 cm for the cell size and the pose's error: the body
+//!   cannot be there);
 //! - `narrow_extra` more, within `inflation_m` (the blocked band plus the
 //!   margin the cues need to lead a body through): a path keeps the body
 //!   clear of obstacles by the margin where it can, and squeezes through a
@@ -247,6 +248,11 @@ impl PlanningWeights {
     /// distance is less are).
     pub fn blocked_within_m(&self, cell_m: f64) -> f64 {
         self.narrow_units as f64 / UNITS_PER_CELL as f64 * cell_m
+    }
+
+    /// How near an obstacle a cell is blocked, in chamfer units.
+    pub fn blocked_units(&self) -> u16 {
+        self.narrow_units
     }
 
     /// The inflation, in chamfer units.
