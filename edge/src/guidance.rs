@@ -172,9 +172,6 @@ pub struct CueGenerator {
     /// When [`steer_predicted`](CueGenerator::steer_predicted) was last
     /// called, s.
     last_t_s: f64,
-    /// The current turn is a veer ([`CueGenerator::veer`]): the
-    /// hysteresis goes on from Straight, not from the turn.
-    veering: bool,
     /// The user model's speed when the oldest cue remembered took effect,
     /// m/s (0 until the history drops its first entry).
     history_base_mps: f64,
@@ -209,7 +206,6 @@ impl CueGenerator {
             history_len: 0,
             last_pending_rad: 0.0,
             last_t_s: f64::NEG_INFINITY,
-            veering: false,
             history_base_mps: 0.0,
         }
     }
@@ -219,7 +215,8 @@ impl CueGenerator {
         &self.config
     }
 
-    /// The current cue.
+    /// The cue the hysteresis goes on from: the last given, but Straight
+    /// while a veer ([`CueGenerator::veer`]) is given.
     pub fn current(&self) -> Cue {
         self.current
     }
@@ -288,12 +285,6 @@ impl CueGenerator {
         } else {
             predicted
         };
-        // A veer is not a turn toward the waypoint: the band does not hold
-        // it (it would hold a turn away until θ2), it ends on the first
-        // frame the navigator lets Straight stand.
-        if std::mem::take(&mut self.veering) {
-            self.current = Cue::Straight;
-        }
         let before = self.current;
         let mut cue = self.steer(theta);
         // A turn that has reached the Straight band ends on the frame that
@@ -576,20 +567,15 @@ impl CueGenerator {
     /// [`steer_predicted`]: CueGenerator::steer_predicted
     pub fn veer(&mut self, t_s: f64, turn: Cue) -> Cue {
         debug_assert!(matches!(turn, Cue::TurnLeft | Cue::TurnRight));
-        let cue = self.give(t_s, turn);
-        self.veering = true;
-        cue
-    }
-
-    /// Whether the current turn is a veer ([`CueGenerator::veer`]), which
-    /// counts as Straight for the hysteresis.
-    pub fn is_veering(&self) -> bool {
-        self.veering
+        // The user model acts on the turn; the hysteresis stays at
+        // Straight (a turn away held by the band would go on to θ2).
+        self.current = Cue::Straight;
+        self.record(t_s, turn);
+        turn
     }
 
     /// Makes `cue`, given at `t_s`, the current cue.
     fn give(&mut self, t_s: f64, cue: Cue) -> Cue {
-        self.veering = false;
         self.current = cue;
         self.record(t_s, cue);
         cue
@@ -881,10 +867,10 @@ mod tests {
         // Any cue given after a veer ends it: from Stop & Scan the band
         // turns toward the waypoint, as from any stop.
         let mut g = CueGenerator::new(CueConfig::default());
-        g.veer(0.0, Cue::TurnLeft);
-        assert!(g.is_veering());
+        assert_eq!(g.veer(0.0, Cue::TurnLeft), Cue::TurnLeft);
+        assert_eq!(g.current(), Cue::Straight);
+        assert_eq!(g.acting_on(0.5), Some((Cue::TurnLeft, 0.3)));
         g.stop(1.0 / 30.0);
-        assert!(!g.is_veering());
         assert_eq!(g.steer_predicted(deg(8.0), 2.0), Cue::TurnRight);
     }
 

@@ -679,9 +679,8 @@ impl Navigator {
             } else {
                 Cue::TurnLeft
             };
-            if theta.abs() > self.cues.config().theta1_rad
-                && self.motion_is_clear(frame.t_s, position, heading, turn)
-            {
+            let toward = theta.abs() > self.cues.config().theta1_rad;
+            if toward && self.motion_is_clear(frame.t_s, position, heading, turn) {
                 out.cue = self.cues.turn_instead(frame.t_s, turn);
                 refused = false;
             } else if theta.abs() < self.cues.config().theta2_rad
@@ -693,6 +692,7 @@ impl Navigator {
                 // 0-1 mm below the motion check's floor on the chamfer's
                 // steps, until the estimate drifted).
                 && let Some(away) = self.veer_away(position, heading)
+                && !(toward && away == turn)
                 && self.motion_is_clear(frame.t_s, position, heading, away)
             {
                 out.cue = self.cues.veer(frame.t_s, away);
@@ -932,13 +932,9 @@ impl Navigator {
             .alert
             .obstacle_ahead(&self.gtm, position, along(heading));
         let theta = rotation_to(position, heading, w.at);
-        // A veer counts as Straight here as for the hysteresis: a turn
-        // after it is a new turn (the sharp-turn and arc rules apply).
-        let before = if self.cues.is_veering() {
-            Cue::Straight
-        } else {
-            self.cues.current()
-        };
+        // (After a veer, Straight: a turn now is a new turn, and the
+        // sharp-turn and arc rules below apply.)
+        let before = self.cues.current();
         // A turn that has brought the body to face an obstacle goes on
         // until it faces clear floor (`keep_turning`), but not when that
         // would carry the walking line past the clear directions into
@@ -1857,6 +1853,22 @@ mod tests {
         (nav, rgb, depth, pose)
     }
 
+    /// The cue and stop reason of `frames` frames at 30 Hz from t = 0, the
+    /// user standing at `pose`.
+    fn cues_standing(
+        nav: &mut Navigator,
+        (rgb, depth): (&[u8], &[u16]),
+        pose: Isometry3<f64>,
+        frames: usize,
+    ) -> Vec<(Cue, Option<StopReason>)> {
+        (0..frames)
+            .map(|f| {
+                let out = nav.step(&posed(f as f64 / 30.0, rgb, depth, pose));
+                (out.cue, out.stop)
+            })
+            .collect()
+    }
+
     /// A navigator on known floor (y 2-8 m) with `obstacles` mapped, the
     /// goal 10 m straight ahead, stepped for 5 s by a user who never moves
     /// (standing against something): the cues, and the frame of the stall.
@@ -1865,12 +1877,7 @@ mod tests {
     ) -> (Navigator, Vec<(Cue, Option<StopReason>)>, usize) {
         let (mut nav, rgb, depth, pose) = on_known_floor(obstacles);
         nav.set_goal(Vector2::new(15.0, 5.0));
-        let cues: Vec<_> = (0..150)
-            .map(|f| {
-                let out = nav.step(&posed(f as f64 / 30.0, &rgb, &depth, pose));
-                (out.cue, out.stop)
-            })
-            .collect();
+        let cues = cues_standing(&mut nav, (&rgb, &depth), pose, 150);
         let stall = cues
             .iter()
             .position(|c| c.1 == Some(StopReason::ObstacleAhead))
@@ -2524,12 +2531,7 @@ mod tests {
                 .obstacle_ahead(&nav.gtm, Vector2::new(5.0, 5.0), along(0.0))
         );
         nav.set_goal(Vector2::new(10.0, 5.0 - 5.0 * 20f64.to_radians().tan()));
-        let cues: Vec<_> = (0..60)
-            .map(|f| {
-                let out = nav.step(&posed(f as f64 / 30.0, &rgb, &depth, pose));
-                (out.cue, out.stop)
-            })
-            .collect();
+        let cues = cues_standing(&mut nav, (&rgb, &depth), pose, 60);
         assert!(
             cues.iter().all(|c| *c == (Cue::TurnRight, None)),
             "{cues:?}"
@@ -2618,12 +2620,7 @@ mod tests {
             5.105 + 10.01 * 0.9f64.to_radians().tan(),
         ));
         assert!(!nav.motion_is_clear(0.0, here, 0.0, Cue::Straight));
-        let cues: Vec<_> = (0..30)
-            .map(|f| {
-                let out = nav.step(&posed(f as f64 / 30.0, &rgb, &depth, pose));
-                (out.cue, out.stop)
-            })
-            .collect();
+        let cues = cues_standing(&mut nav, (&rgb, &depth), pose, 30);
         // Straight while the body moves less than the step's distance,
         // then the veer; once the rotation still to come makes a Straight
         // safe, Straight again (the band does not hold the veer). (Later
@@ -2745,12 +2742,7 @@ mod tests {
             .collect();
         let (mut nav, rgb, depth, pose) = on_known_floor(&wall);
         nav.set_goal(Vector2::new(15.0, 5.0));
-        let frames: Vec<_> = (0..900)
-            .map(|f| {
-                let out = nav.step(&posed(f as f64 / 30.0, &rgb, &depth, pose));
-                (out.cue, out.stop)
-            })
-            .collect();
+        let frames = cues_standing(&mut nav, (&rgb, &depth), pose, 900);
         let no_path = |f: &(Cue, Option<StopReason>)| f.1 == Some(StopReason::NoPath);
         let first = frames
             .iter()
