@@ -2540,9 +2540,9 @@ mod tests {
         // the model of the user says it should.
         let (mut nav, rgb, depth, pose) = on_known_floor(&[]);
         nav.set_goal(Vector2::new(10.0, 5.0 - 5.0 * 20f64.to_radians().tan()));
-        let straight = (0..60)
-            .map(|f| nav.step(&posed(f as f64 / 30.0, &rgb, &depth, pose)).cue)
-            .position(|c| c == Cue::Straight)
+        let straight = cues_standing(&mut nav, (&rgb, &depth), pose, 60)
+            .iter()
+            .position(|c| c.0 == Cue::Straight)
             .expect("the turn ends");
         assert!((1..20).contains(&straight), "{straight}");
     }
@@ -2592,6 +2592,50 @@ mod tests {
         ));
         // Facing clear floor: nothing to go on for.
         assert!(!keep_turning(false, deg(9.6), left, deg(18.0), gap));
+    }
+
+    #[test]
+    fn a_turn_toward_a_gap_narrower_than_its_rotation_ends_while_still_facing_the_obstacle() {
+        // Two walls 0.64 m apart, 0.45 m ahead across the direction 16
+        // degrees to the right, where the goal lies. The alert is clear
+        // facing only 6-27 degrees to the right: narrower than the
+        // rotation still to come at the turn's end (about 20 degrees), so
+        // a turn going on until the body faces clear floor (6 degrees)
+        // would carry the walking line on past the gap. The user, who
+        // stands still here, is modelled as turning on the cues: the turn
+        // ends on time, and the alert stops the user (the body still
+        // faces the wall) instead of a turn on past the gap.
+        let dir = -16f64.to_radians();
+        let centre = Vector2::new(5.0 + 0.45 * dir.cos(), 5.0 + 0.45 * dir.sin());
+        let across = Vector2::new(-dir.sin(), dir.cos());
+        let walls: Vec<_> = (0..10)
+            .flat_map(|k| {
+                let off = across * (0.32 + 0.05 * k as f64);
+                [centre + off, centre - off]
+            })
+            .collect();
+        let (mut nav, rgb, depth, pose) = on_known_floor(&walls);
+        let blocked = |a: f64| {
+            let a = a.to_radians();
+            nav.alert.obstacle_ahead(
+                &nav.gtm,
+                Vector2::new(5.0, 5.0),
+                Vector2::new(a.cos(), a.sin()),
+            )
+        };
+        assert!(blocked(0.0) && blocked(-5.0) && blocked(-28.0));
+        assert!((-27..=-6).all(|d| !blocked(d as f64)));
+        nav.set_goal(Vector2::new(10.0, 5.0 + 5.0 * dir.tan()));
+        let cues = cues_standing(&mut nav, (&rgb, &depth), pose, 60);
+        let turned = cues
+            .iter()
+            .position(|c| *c != (Cue::TurnRight, None))
+            .expect("the turn ends");
+        assert!(turned > 0, "{cues:?}");
+        assert_eq!(
+            cues[turned],
+            (Cue::StopScan, Some(StopReason::ObstacleAhead))
+        );
     }
 
     #[test]

@@ -56,14 +56,14 @@ pub struct WeightConfig {
     /// and `inflation_m` they cost `narrow_extra` more. 0.30 by default
     /// (the body's radius and 5 cm for the cell size and the pose's
     /// error; the proximity alert watches 80 % of the body's width, so a
-    /// path at this distance leaves it 10 cm of slack). At the body's radius (0.25) the
-    /// course's "no path" stands beside the chairs ended (20 pairs, seed
-    /// 1), but the pipeline then allocated once per 40 frames on the office
-    /// walk of the allocation test (D* Lite's open list grew past its
-    /// initial 4096 entries: none at 65536), and, measured again on
-    /// 2026-12-21 with the interpolated motion check, the course's
-    /// collisions rose 11 -> 26 (arrivals 85 -> 90 %), so it is not the
-    /// default.
+    /// path at this distance leaves it 10 cm of slack). At the body's
+    /// radius (0.25) the course's "no path" stands beside the chairs ended
+    /// (20 pairs, seed 1), but the pipeline then allocated once per 40
+    /// frames on the office walk of the allocation test (D* Lite's open
+    /// list grew past its initial 4096 entries: none at 65536), and,
+    /// measured again on 2026-12-21 with the interpolated motion check,
+    /// the course's collisions rose 11 -> 26 (arrivals 85 -> 90 %), so it
+    /// is not the default.
     pub narrow_m: f64,
     /// Extra weight of a cell within the inflation but not blocked (40: a
     /// metre of such cells costs as much as 40 m of open floor).
