@@ -1403,16 +1403,8 @@ pub const CLEAR_FACING_STEP_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 /// How much nearer an obstacle a cue's predicted motion may bring the
 /// body's centre than the motion check's reference (the blocked band's
 /// edge, or where the user entered the band), m: the mapped face of a
-/// straight wall wanders by a fraction of a cell along it, and a Straight
-/// walked a degree off a passage's line drifts 1.4 cm before the user can
-/// stop. Measured (course, 2026-12-25): at 0.01, with the true pose, the
-/// entrance's 0.7 m gap (mapped, its middle line is the band's edge from
-/// both sides) refused every Straight a millimetre or two short of the
-/// floor; the user turned left and right on the spot in it until the time
-/// limit on 5 of the 20 seed-1 trips. At 0.02, all 26 true-pose trips
-/// tried arrived, none collided (the least clearance 0.02 m), and the
-/// estimated pose's batch stayed at 60 of 60 with no collision.
-pub const MOTION_TOLERANCE_M: f64 = 0.02;
+/// straight wall wanders by a fraction of a cell along it.
+pub const MOTION_TOLERANCE_M: f64 = 0.01;
 
 /// A user model that needs longer than its reaction time plus this to
 /// stand still is moving, s.
@@ -2181,16 +2173,10 @@ mod tests {
     /// (y = 4.825) from x = 5 on: a mapped face that wanders, as a real
     /// one does.
     fn wandering_wall() -> Vec<Vector2<f64>> {
-        wall_stepping_nearer(4.825)
-    }
-
-    /// A wall mapped along x at y = 4.725 (cell centres), at `y` from
-    /// x = 5 on.
-    fn wall_stepping_nearer(y: f64) -> Vec<Vector2<f64>> {
         (0..80)
             .map(|k| {
                 let x = 3.025 + k as f64 * 0.05;
-                Vector2::new(x, if x < 5.0 { 4.725 } else { y })
+                Vector2::new(x, if x < 5.0 { 4.725 } else { 4.825 })
             })
             .collect()
     }
@@ -2223,41 +2209,11 @@ mod tests {
     }
 
     #[test]
-    fn in_a_gap_the_body_barely_fits_a_straight_a_degree_off_its_line_walks_on() {
-        // A passage whose mapped sides (cell centres at y = 4.725 and
-        // 5.325) leave its middle line exactly the blocked band's edge
-        // from both, as the course's 0.7 m gap beside the entrance's chair
-        // does once mapped. A user walking along the middle a degree off
-        // its line drifts 1.4 cm sideways before they can stop: within
-        // the tolerance. Three degrees off (4.2 cm) is not.
-        let sides: Vec<_> = (0..80)
-            .flat_map(|k| {
-                let x = 3.025 + k as f64 * 0.05;
-                [Vector2::new(x, 4.725), Vector2::new(x, 5.325)]
-            })
-            .collect();
-        let walking_along = |heading_deg: f64| {
-            let (mut nav, ..) = on_known_floor(&sides);
-            let at = Vector2::new(5.0, 5.025);
-            let edge = nav.weights.blocked_within_m(nav.gtm.cell_m());
-            let here = nav.chamfer.clearance_at(&nav.gtm, at).expect("on the map");
-            assert!((here - edge).abs() < 1e-9, "{here} {edge}");
-            nav.note_band_reference(at);
-            cued_for_two_seconds(&mut nav, Cue::Straight);
-            nav.motion_is_clear(2.0, at, heading_deg.to_radians(), Cue::Straight)
-        };
-        assert!(walking_along(1.0));
-        assert!(walking_along(-1.0));
-        assert!(!walking_along(3.0));
-        assert!(!walking_along(-3.0));
-    }
-
-    #[test]
     fn inside_the_blocked_band_the_tolerance_does_not_creep_the_user_nearer() {
         // Along a straight wall (cells at y = 4.725), a user inside the band
         // moves nearer 4 mm per frame, then away and back: the floor the
         // motion check holds them to stays where they entered the band
-        // (the tolerance short of it), so that no run of moves each within the
+        // (1 cm short of it), so that no run of moves each within the
         // tolerance takes them further.
         let wall: Vec<_> = (0..80)
             .map(|k| Vector2::new(3.025 + k as f64 * 0.05, 4.725))
@@ -2684,14 +2640,14 @@ mod tests {
 
     #[test]
     fn a_straight_refused_beside_a_nearer_wall_ahead_veers_away_instead_of_stopping() {
-        // The user stands at (4.9, 5.15) facing +x, 0.30 m from a wall on
-        // the right whose mapped cells step 0.15 m nearer from x = 5 m
-        // (0.275 m beyond: inside the blocked band); the goal lies 0.9
+        // The user stands at (4.99, 5.105) facing +x, 0.30 m from a wall on
+        // the right whose mapped cells step 0.1 m nearer from x = 5 m
+        // (0.28 m beyond: inside the blocked band); the goal lies 0.9
         // degrees to the left, inside θ1, so Straight is the hysteresis'
         // cue. Once the user model walks, the 2 cm the body moves before
         // the next frame can stop it take it nearer the wall than the
-        // motion check allows (the course's refusals, at the chamfer's
-        // steps), and standing still would change nothing: the
+        // motion check allows (the course's refusals: 1-2 cm on, at the
+        // chamfer's steps), and standing still would change nothing: the
         // same Straight refused, and stopped, again and again. The cue is
         // a turn to the left (away from the wall), not Stop & Scan.
         let config = NavigatorConfig {
@@ -2700,10 +2656,14 @@ mod tests {
             ..NavigatorConfig::default()
         };
         let (mut nav, rgb, depth, mut pose) =
-            on_known_floor_with(navigator_with(config), &wall_stepping_nearer(4.875));
-        let here = Vector2::new(4.9, 5.15);
+            on_known_floor_with(navigator_with(config), &wandering_wall());
+        let here = Vector2::new(4.99, 5.105);
         (pose.translation.x, pose.translation.y) = (here.x, here.y);
-        nav.set_goal(Vector2::new(15.0, 5.15 + 10.1 * 0.9f64.to_radians().tan()));
+        nav.set_goal(Vector2::new(
+            15.0,
+            5.105 + 10.01 * 0.9f64.to_radians().tan(),
+        ));
+        assert!(!nav.motion_is_clear(0.0, here, 0.0, Cue::Straight));
         let cues = cues_standing(&mut nav, (&rgb, &depth), pose, 30);
         // Straight while the body moves less than the step's distance,
         // then the veer; once the rotation still to come makes a Straight
