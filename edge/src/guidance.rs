@@ -387,7 +387,7 @@ impl CueGenerator {
     /// m/s, and the motion check passed the arc into the course's chair.)
     /// Exact for the model's ramps: within a cue's interval the speed runs
     /// at its acceleration or deceleration toward the cue's target.
-    fn model_speed_at(&self, t_s: f64) -> f64 {
+    pub fn model_speed_at(&self, t_s: f64) -> f64 {
         let c = &self.config;
         let history = &self.history[..self.history_len];
         let mut v = self.history_base_mps;

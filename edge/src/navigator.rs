@@ -386,6 +386,9 @@ pub struct Navigator {
     /// Inside the blocked band, the clearance the motion check holds the
     /// user to, m ([`Navigator::note_band_reference`]).
     band_reference_m: Option<f64>,
+    /// The veer given on the last frame, if one was
+    /// ([`VEER_RELEASE_M`]).
+    veering: Option<Cue>,
     /// The accelerometer's up, against the estimate's.
     gravity: Option<GravityLevelling>,
     /// Whether the heading is unsure since frames were lost, until the
@@ -443,6 +446,7 @@ impl Navigator {
             hidden_scan_until: None,
             hidden_floor: HiddenFloor::default(),
             band_reference_m: None,
+            veering: None,
             gravity: config.gravity_levelling.map(GravityLevelling::new),
             heading_unsure: false,
         }
@@ -665,6 +669,30 @@ impl Navigator {
             && self.config.motion_check
             && moving
             && !self.motion_is_clear(frame.t_s, position, heading, out.cue);
+        let veered = self.veering.take();
+        // A veer given to a walking user goes on until Straight clears the
+        // floor by VEER_RELEASE_M (or keeps the clearance the user has,
+        // where that is less), not only by the frame's chamfer step.
+        let walking = || self.cues.model_speed_at(frame.t_s) > VEER_WALKING_MPS;
+        if !refused
+            && stop.is_none()
+            && self.config.motion_check
+            && out.cue == Cue::Straight
+            && let Some(away) = veered
+            && walking()
+            && let Some(here) = self.chamfer.clearance_at(&self.gtm, position)
+            && !self.motion_is_clear_above(
+                frame.t_s,
+                position,
+                heading,
+                Cue::Straight,
+                (self.motion_floor() + VEER_RELEASE_M).min(here),
+            )
+            && self.motion_is_clear(frame.t_s, position, heading, away)
+        {
+            out.cue = self.cues.veer(frame.t_s, away);
+            self.veering = Some(away);
+        }
         // A Straight walked inside the hysteresis band, off the waypoint's
         // line, can be unsafe where the line itself is not (a gap's edge
         // ahead): turn toward the waypoint then, if that is clear, rather
@@ -696,6 +724,7 @@ impl Navigator {
                 && self.motion_is_clear(frame.t_s, position, heading, away)
             {
                 out.cue = self.cues.veer(frame.t_s, away);
+                self.veering = Some(away);
                 refused = false;
             }
         }
@@ -1089,10 +1118,21 @@ impl Navigator {
     /// gaps there); relaxed to the plan's own clearance over the next 1.5
     /// m, the batch's first 2 runs did the same.
     fn motion_is_clear(&self, t_s: f64, position: Vector2<f64>, heading: f64, cue: Cue) -> bool {
+        self.motion_is_clear_above(t_s, position, heading, cue, self.motion_floor())
+    }
+
+    /// [`Navigator::motion_is_clear`] with the least clearance `floor`, m.
+    fn motion_is_clear_above(
+        &self,
+        t_s: f64,
+        position: Vector2<f64>,
+        heading: f64,
+        cue: Cue,
+        floor: f64,
+    ) -> bool {
         if self.gtm.cell_of(position).is_none() {
             return true;
         }
-        let floor = self.motion_floor();
         let (sin, cos) = heading.sin_cos();
         self.cues.predict_motion(t_s, cue, MOTION_HOLD_S, |d, _| {
             let p = position + Vector2::new(cos * d.x - sin * d.y, sin * d.x + cos * d.y);
@@ -1405,6 +1445,23 @@ pub const CLEAR_FACING_STEP_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 /// edge, or where the user entered the band), m: the mapped face of a
 /// straight wall wanders by a fraction of a cell along it.
 pub const MOTION_TOLERANCE_M: f64 = 0.01;
+
+/// A veer away from a refused Straight, given to a walking user, goes on,
+/// frame after frame, until Straight clears the motion check's floor by
+/// this much, m (or, where the user is nearer than that, brings them no
+/// nearer). (From rest a veer turns the user on the spot, and a Straight
+/// that moves the body 2 cm before it can stop may never clear more.)
+/// Ended as soon
+/// as Straight clears the floor at all, the veer lasted a frame: the
+/// rotation it had started made the next frame's Straight clear, the one
+/// after was refused again, and the cue flickered between Straight and the
+/// veer at 15 Hz (office, Elevator -> Room 101A, seed 1: 20 changes in
+/// 0.9 s walking along a corridor's wall at 0.30-0.33 m).
+pub const VEER_RELEASE_M: f64 = 0.02;
+
+/// The user model walks faster than this, m/s, for [`VEER_RELEASE_M`] to
+/// hold a veer (a turn slows a walking user to 0.3 m/s, not below).
+pub const VEER_WALKING_MPS: f64 = 0.1;
 
 /// A user model that needs longer than its reaction time plus this to
 /// stand still is moving, s.
@@ -2684,6 +2741,74 @@ mod tests {
             .position(|c| c.0 != Cue::TurnLeft)
             .expect("the veer ends");
         assert_eq!(cues[veer + after], (Cue::Straight, None), "{cues:?}");
+    }
+
+    /// Runs a user who moves exactly as the navigator's user model says
+    /// (its speed and rotation, from the cues given), from `start` facing
+    /// `heading_deg`, for `frames` frames at 30 Hz; the cues.
+    fn walk_as_the_model(
+        nav: &mut Navigator,
+        (rgb, depth): (&[u8], &[u16]),
+        start: Vector2<f64>,
+        heading_deg: f64,
+        frames: usize,
+    ) -> Vec<Cue> {
+        let dt = 1.0 / 30.0;
+        let (mut at, mut heading) = (start, heading_deg.to_radians());
+        (0..frames)
+            .map(|f| {
+                let t = f as f64 * dt;
+                let pose = world_from_camera(
+                    Vector3::new(at.x, at.y, 1.6),
+                    heading,
+                    15f64.to_radians(),
+                    0.0,
+                );
+                let cue = nav.step(&posed(t, rgb, depth, pose)).cue;
+                heading += nav.cues.model_rotation(t, t + dt);
+                let v = nav.cues.model_speed_at(t + dt);
+                at += Vector2::new(heading.cos(), heading.sin()) * (v * dt);
+                cue
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_veer_given_to_a_walking_user_lasts_until_straight_has_room() {
+        // Walking along a wall on the right (cells at y = 4.725), 0.32 m
+        // from it and drifting toward it at 1 degree, the waypoint within
+        // θ1: once walking, the Straight's predicted stop comes below the
+        // motion check's floor, and a veer to the left answers. It goes on
+        // until Straight clears the floor by VEER_RELEASE_M: never a veer
+        // of one frame between two Straights. (With the veer ended as soon
+        // as Straight cleared the floor at all, three veers of one frame
+        // came in 1.2 s, each turning the user 0.2-0.4 degrees, and the
+        // user walked on along the floor's edge.)
+        let wall: Vec<_> = (0..300)
+            .map(|k| Vector2::new(0.025 + k as f64 * 0.05, 4.725))
+            .collect();
+        let config = NavigatorConfig {
+            start_scan_s: 0.0,
+            hidden_floor_scan: None,
+            ..NavigatorConfig::default()
+        };
+        let (mut nav, rgb, depth, _) = on_known_floor_with(navigator_with(config), &wall);
+        nav.set_goal(Vector2::new(18.0, 5.045 - 14.0 * 1.5f64.to_radians().tan()));
+        let cues = walk_as_the_model(
+            &mut nav,
+            (&rgb, &depth),
+            Vector2::new(4.0, 5.045),
+            -1.0,
+            120,
+        );
+        let veers = cues.iter().filter(|&&c| c == Cue::TurnLeft).count();
+        assert!(veers > 0, "no veer: {cues:?}");
+        let flickers = cues
+            .windows(3)
+            .filter(|w| w[0] == Cue::Straight && w[1] != Cue::Straight && w[2] == Cue::Straight)
+            .count();
+        assert_eq!(flickers, 0, "{cues:?}");
+        assert!(cues.iter().all(|&c| c != Cue::StopScan), "{cues:?}");
     }
 
     #[test]
