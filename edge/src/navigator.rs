@@ -669,17 +669,15 @@ impl Navigator {
             && self.config.motion_check
             && moving
             && !self.motion_is_clear(frame.t_s, position, heading, out.cue);
-        let veered = self.veering.take();
         // A veer given to a walking user goes on until Straight clears the
         // floor by VEER_RELEASE_M (or keeps the clearance the user has,
         // where that is less), not only by the frame's chamfer step.
-        let walking = || self.cues.model_speed_at(frame.t_s) > VEER_WALKING_MPS;
-        if !refused
+        if let Some(away) = self.veering.take()
+            && !refused
             && stop.is_none()
             && self.config.motion_check
             && out.cue == Cue::Straight
-            && let Some(away) = veered
-            && walking()
+            && self.cues.model_speed_at(frame.t_s) > VEER_WALKING_MPS
             && let Some(here) = self.chamfer.clearance_at(&self.gtm, position)
             && !self.motion_is_clear_above(
                 frame.t_s,
@@ -690,8 +688,7 @@ impl Navigator {
             )
             && self.motion_is_clear(frame.t_s, position, heading, away)
         {
-            out.cue = self.cues.veer(frame.t_s, away);
-            self.veering = Some(away);
+            out.cue = self.veer(frame.t_s, away);
         }
         // A Straight walked inside the hysteresis band, off the waypoint's
         // line, can be unsafe where the line itself is not (a gap's edge
@@ -723,8 +720,7 @@ impl Navigator {
                 && !(toward && away == turn)
                 && self.motion_is_clear(frame.t_s, position, heading, away)
             {
-                out.cue = self.cues.veer(frame.t_s, away);
-                self.veering = Some(away);
+                out.cue = self.veer(frame.t_s, away);
                 refused = false;
             }
         }
@@ -1142,6 +1138,13 @@ impl Navigator {
         })
     }
 
+    /// Gives the veer `away` at `t_s` ([`CueGenerator::veer`]) and notes it
+    /// for the next frame, which may hold it ([`VEER_RELEASE_M`]).
+    fn veer(&mut self, t_s: f64, away: Cue) -> Cue {
+        self.veering = Some(away);
+        self.cues.veer(t_s, away)
+    }
+
     /// The turn away from the obstacle nearest a user at `position` facing
     /// `heading`: toward the side where the map's clearance, one cell to
     /// either side of the body's centre, is the larger; `None` where the
@@ -1451,12 +1454,11 @@ pub const MOTION_TOLERANCE_M: f64 = 0.01;
 /// this much, m (or, where the user is nearer than that, brings them no
 /// nearer). (From rest a veer turns the user on the spot, and a Straight
 /// that moves the body 2 cm before it can stop may never clear more.)
-/// Ended as soon
-/// as Straight clears the floor at all, the veer lasted a frame: the
-/// rotation it had started made the next frame's Straight clear, the one
-/// after was refused again, and the cue flickered between Straight and the
-/// veer at 15 Hz (office, Elevator -> Room 101A, seed 1: 20 changes in
-/// 0.9 s walking along a corridor's wall at 0.30-0.33 m).
+/// Ended as soon as Straight cleared the floor at all, the veer lasted a
+/// frame: the rotation it had started made the next frame's Straight
+/// clear, the one after was refused again, and the cue flickered between
+/// Straight and the veer at 15 Hz (office, Elevator -> Room 101A, seed 1:
+/// 20 changes in 0.9 s walking along a corridor's wall at 0.30-0.33 m).
 pub const VEER_RELEASE_M: f64 = 0.02;
 
 /// The user model walks faster than this, m/s, for [`VEER_RELEASE_M`] to
@@ -2801,8 +2803,20 @@ mod tests {
             -1.0,
             120,
         );
-        let veers = cues.iter().filter(|&&c| c == Cue::TurnLeft).count();
-        assert!(veers > 0, "no veer: {cues:?}");
+        // The veer starts once walking, and is ended by a Straight (once
+        // it has room), within a second: not run on until the hysteresis
+        // turns the user back.
+        let veer = cues
+            .iter()
+            .position(|&c| c == Cue::TurnLeft)
+            .expect("a veer");
+        let veer_frames = cues[veer..]
+            .iter()
+            .position(|&c| c != Cue::TurnLeft)
+            .expect("the veer ends");
+        assert!(veer > 0 && (2..=30).contains(&veer_frames), "{cues:?}");
+        assert_eq!(cues[veer + veer_frames], Cue::Straight, "{cues:?}");
+        assert_eq!(cues.last(), Some(&Cue::Straight), "{cues:?}");
         let flickers = cues
             .windows(3)
             .filter(|w| w[0] == Cue::Straight && w[1] != Cue::Straight && w[2] == Cue::Straight)
