@@ -79,7 +79,7 @@ fn mapping(c: &mut Criterion) {
     // Warm the maps along the walk.
     for (p, d) in w.poses.iter().zip(&w.depths) {
         voxels.step(d, scale, p);
-        ltm.step(&voxels);
+        ltm.step(&voxels, d, scale);
         gtm.update(&ltm, None);
         chamfer.update(&gtm);
         weights.update(&gtm, &chamfer);
@@ -136,9 +136,11 @@ fn mapping(c: &mut Criterion) {
             ))
         })
     });
+    // The LVGM holds the warm-up's last frame.
+    let last = w.depths.len() - 1;
     c.bench_function("traversability_office_frame", |b| {
         b.iter(|| {
-            ltm.step(black_box(&voxels));
+            ltm.step(black_box(&voxels), &w.depths[last], scale);
             black_box(ltm.observed().len())
         })
     });
@@ -157,7 +159,7 @@ fn mapping(c: &mut Criterion) {
             flip = !flip;
             let i = if flip { a } else { bb };
             voxels.step(&w.depths[i], scale, &w.poses[i]);
-            ltm.step(&voxels);
+            ltm.step(&voxels, &w.depths[i], scale);
             gtm.update(&ltm, None);
             chamfer.update(black_box(&gtm));
             weights.update(&gtm, &chamfer);

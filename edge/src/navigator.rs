@@ -618,7 +618,7 @@ impl Navigator {
         }
         let t2 = Instant::now();
         if mapping {
-            self.ltm.step(&self.voxels);
+            self.ltm.step(&self.voxels, frame.depth, frame.depth_scale);
         }
         let t3 = Instant::now();
         if mapping {

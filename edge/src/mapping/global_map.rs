@@ -348,7 +348,8 @@ impl GlobalMap {
         }
     }
 
-    /// Fuses a frame's LTM: vertical patches add `hit`, horizontal `miss`.
+    /// Fuses a frame's LTM: vertical patches add `hit`, horizontal `miss`,
+    /// floor-only `miss` where the cell's log-odds is not above 0.
     /// With `footprint`, the cells under the user's body (centre, radius m)
     /// add `miss` too: the user stands there, so it is floor.
     pub fn update(&mut self, ltm: &TraversabilityMap, footprint: Option<(Vector2<f64>, f64)>) {
@@ -357,15 +358,23 @@ impl GlobalMap {
         let (ox, oy) = ltm.origin();
         for &c in ltm.observed() {
             let (x, y) = (c as usize % side, c as usize / side);
+            let (i, j) = (ox + x as i64, oy + y as i64);
+            if !self.cells.contains(i, j) {
+                continue;
+            }
+            let (i, j) = (i as usize, j as usize);
             let obs = match ltm.patch(x, y) {
                 Patch::Vertical => self.rule.hit,
                 Patch::Horizontal => self.rule.miss,
+                // Floor seen but not what is above it: it may clear a cell
+                // only where the map does not lean toward an obstacle
+                // already (an overhang seen from afar stays when the user
+                // comes close enough for it to leave the top of the view).
+                Patch::FloorOnly if self.cells.get(i, j) > 0 => continue,
+                Patch::FloorOnly => self.rule.miss,
                 Patch::Unknown => continue,
             };
-            let (i, j) = (ox + x as i64, oy + y as i64);
-            if self.cells.contains(i, j) {
-                self.observe(i as usize, j as usize, obs);
-            }
+            self.observe(i, j, obs);
         }
         if let Some((centre, radius)) = footprint {
             let r = (radius / self.cell_m).ceil() as i64;

@@ -124,6 +124,21 @@ pub enum VoxelState {
     Occupied,
 }
 
+/// How a frame saw a voxel ([`VoxelMap::sight`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sight {
+    /// Outside the field of view or beyond the range.
+    Outside,
+    /// In view, with the pixel's surface behind it: seen through.
+    Through,
+    /// In view, behind (or at) the pixel's surface.
+    Hidden,
+    /// In view, but the pixel has no depth: nothing within the camera's
+    /// range on that ray (open space beyond it, as at the far end of a
+    /// corridor), or a surface that returned nothing.
+    NoReturn,
+}
+
 /// The LVGM.
 #[derive(Debug, Clone)]
 pub struct VoxelMap {
@@ -150,6 +165,8 @@ pub struct VoxelMap {
     /// World cell of local column (0, 0).
     origin: (i64, i64),
     camera_from_world: Isometry3<f64>,
+    /// The camera's centre in the world, m (of the last frame).
+    camera_centre: Vector3<f64>,
     points: usize,
 }
 
@@ -184,6 +201,7 @@ impl VoxelMap {
             sample_pixels,
             origin: (0, 0),
             camera_from_world: Isometry3::identity(),
+            camera_centre: Vector3::zeros(),
             points: 0,
         }
     }
@@ -255,6 +273,7 @@ impl VoxelMap {
             (t.y / cell).floor() as i64 - self.config.half_extent as i64,
         );
         self.camera_from_world = world_from_camera.inverse();
+        self.camera_centre = world_from_camera.translation.vector;
         let r = world_from_camera.rotation.to_rotation_matrix();
         let m = r.matrix().cast::<f32>();
         let tf = t.cast::<f32>();
@@ -400,7 +419,8 @@ impl VoxelMap {
 
     /// The state of a voxel (see the module docs), given the depth frame
     /// of the last [`step`](VoxelMap::step). Computed on demand: the
-    /// per-frame pipeline needs only the counts.
+    /// per-frame pipeline needs the counts, and [`sight`](VoxelMap::sight)
+    /// at head height over floor columns.
     pub fn state(
         &self,
         x: usize,
@@ -412,12 +432,30 @@ impl VoxelMap {
         if self.count(x, y, layer) >= self.config.min_points {
             return VoxelState::Occupied;
         }
+        match self.sight(x, y, layer, depth, depth_scale) {
+            Sight::Through => VoxelState::Free,
+            Sight::Outside | Sight::NoReturn | Sight::Hidden => VoxelState::Unknown,
+        }
+    }
+
+    /// How the last frame saw voxel (x, y, layer): outside the view (or
+    /// beyond the range), through it to a surface behind, hidden behind a
+    /// nearer surface (or at the surface), or in view with no depth on its
+    /// pixel.
+    pub fn sight(
+        &self,
+        x: usize,
+        y: usize,
+        layer: usize,
+        depth: &[u16],
+        depth_scale: f64,
+    ) -> Sight {
         let cell = self.config.cell_m;
         let (wx, wy) = (
             (self.origin.0 as f64 + x as f64 + 0.5) * cell,
             (self.origin.1 as f64 + y as f64 + 0.5) * cell,
         );
-        let c = self.camera_from_world.inverse().translation.vector;
+        let c = self.camera_centre;
         let [a, b, f] = self.floor;
         let floor_z = a * (wx - c.x) + b * (wy - c.y) + f;
         let centre = Point3::new(
@@ -427,7 +465,7 @@ impl VoxelMap {
         );
         let pc = self.camera_from_world * centre;
         if pc.z <= 0.0 || pc.z > self.config.max_range_m {
-            return VoxelState::Unknown;
+            return Sight::Outside;
         }
         let (u, v) = self.intrinsics.distort_to_pixel(pc.x / pc.z, pc.y / pc.z);
         let (u, v) = (u.round(), v.round());
@@ -436,19 +474,19 @@ impl VoxelMap {
             || u >= self.intrinsics.width as f64
             || v >= self.intrinsics.height as f64
         {
-            return VoxelState::Unknown;
+            return Sight::Outside;
         }
         let measured =
             depth[v as usize * self.intrinsics.width as usize + u as usize] as f64 / depth_scale;
         if measured == 0.0 {
-            return VoxelState::Unknown;
+            return Sight::NoReturn;
         }
         // Seen through when the surface lies behind the voxel (half a voxel
         // of slack for the voxel's own extent).
         if pc.z + 0.5 * cell < measured {
-            VoxelState::Free
+            Sight::Through
         } else {
-            VoxelState::Unknown
+            Sight::Hidden
         }
     }
 }
