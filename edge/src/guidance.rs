@@ -279,12 +279,7 @@ impl CueGenerator {
     ) -> Cue {
         let pending = self.pending_rotation(t_s);
         self.last_pending_rad = pending;
-        let predicted = theta_rad + pending;
-        let theta = if predicted.signum() != theta_rad.signum() {
-            0.0
-        } else {
-            predicted
-        };
+        let theta = rotation_after(theta_rad, pending);
         let before = self.current;
         let mut cue = self.steer(theta);
         // A turn that has reached the Straight band ends on the frame that
@@ -589,6 +584,20 @@ impl CueGenerator {
     /// Arrived at `t_s`.
     pub fn arrive(&mut self, t_s: f64) -> Cue {
         self.give(t_s, Cue::Arrived)
+    }
+}
+
+/// The rotation still needed (rad, clockwise positive) once the turn still
+/// to come, `pending_rad`, has run, for `theta_rad` needed now: 0 when that
+/// turn carries the user past the target, which then lies straight ahead,
+/// not on the other side (the overshoot is the next cue's to correct, from
+/// where the turn really ends).
+pub fn rotation_after(theta_rad: f64, pending_rad: f64) -> f64 {
+    let predicted = theta_rad + pending_rad;
+    if predicted.signum() != theta_rad.signum() {
+        0.0
+    } else {
+        predicted
     }
 }
 

@@ -36,7 +36,7 @@ use crate::building_axes::{HeadingFromWalls, WALL_STEP_PX, head_angular_velocity
 use crate::camera::Intrinsics;
 use crate::gravity_levelling::{GravityConfig, GravityLevelling};
 use crate::guidance::{
-    CUE_TIMEOUT_S, CueConfig, CueGenerator, SHARP_TURN_RAD, StopReason, rotation_to,
+    CUE_TIMEOUT_S, CueConfig, CueGenerator, SHARP_TURN_RAD, StopReason, rotation_after, rotation_to,
 };
 use crate::initialisation::GridNormals;
 use crate::mapping::chamfer::ChamferMap;
@@ -698,7 +698,16 @@ impl Navigator {
             && out.cue == Cue::Straight
             && let Some(w) = out.waypoint
         {
-            let theta = rotation_to(position, heading, w.at) + self.cues.last_pending_rotation();
+            // As in the hysteresis, a turn still to come that carries the
+            // user past the waypoint leaves it straight ahead, not on the
+            // other side: turned toward that side, the user in a lane
+            // turned left and right until the time limit (course, Door 1 ->
+            // Entrance, seed 2, true pose: 54 s in the entrance's 0.7 m
+            // lane, 262 cue changes).
+            let theta = rotation_after(
+                rotation_to(position, heading, w.at),
+                self.cues.last_pending_rotation(),
+            );
             let turn = if theta > 0.0 {
                 Cue::TurnRight
             } else {
@@ -2823,6 +2832,76 @@ mod tests {
             .count();
         assert_eq!(flickers, 0, "{cues:?}");
         assert!(cues.iter().all(|&c| c != Cue::StopScan), "{cues:?}");
+    }
+
+    #[test]
+    fn a_turn_that_will_pass_the_waypoint_in_a_lane_is_not_answered_by_the_opposite_turn() {
+        // The course's entrance lane, 4 m north (on the test's known
+        // floor): a wall's face at y = 4.60 and a chair's at 5.30 (x
+        // 2.4-2.85), mapped a cell nearer, as the map can place it; the
+        // goal down the lane to the west. The user stands in the lane's
+        // mouth at (2.894, 4.990), facing 7 degrees north of west, and
+        // turns as the navigator's model does but 0.2 s later (the model
+        // is a person's average, not this person). A Straight from there,
+        // with a turn still to come, is refused; a turn toward the
+        // waypoint answers, and the turn still to come carries the user
+        // past it. The next refused Straight must not turn them back the
+        // other way: each such turn overshot again, and the cues went
+        // left, right, left every 0.3 s (course, Door 1 -> Entrance, seed
+        // 2, true pose: 54 s in the lane, to the time limit). Seen as
+        // straight ahead, the waypoint leaves the veer away from the chair,
+        // and the user walks on down the lane.
+        let mut obstacles: Vec<_> = (12..100)
+            .map(|k| Vector2::new(0.025 + k as f64 * 0.05, 4.575))
+            .collect();
+        for j in 0..9 {
+            for i in 0..9 {
+                obstacles.push(Vector2::new(
+                    2.425 + i as f64 * 0.05,
+                    5.275 + j as f64 * 0.05,
+                ));
+            }
+        }
+        let config = NavigatorConfig {
+            start_scan_s: 0.0,
+            hidden_floor_scan: None,
+            ..NavigatorConfig::default()
+        };
+        let (mut nav, rgb, depth, _) = on_known_floor_with(navigator_with(config), &obstacles);
+        nav.set_goal(Vector2::new(1.0, 4.95));
+        let dt = 1.0 / 30.0;
+        let mut heading = 173f64.to_radians();
+        let mut at = Vector2::new(2.894, 4.990);
+        let mut turns = std::collections::VecDeque::from([0.0; 6]);
+        let cues: Vec<Cue> = (0..300)
+            .map(|f| {
+                let t = f as f64 * dt;
+                let pose = world_from_camera(
+                    Vector3::new(at.x, at.y, 1.6),
+                    heading,
+                    15f64.to_radians(),
+                    0.0,
+                );
+                let cue = nav.step(&posed(t, &rgb, &depth, pose)).cue;
+                turns.push_back(nav.cues.model_rotation(t, t + dt));
+                heading += turns.pop_front().expect("lagged");
+                let v = nav.cues.model_speed_at(t + dt);
+                at += Vector2::new(heading.cos(), heading.sin()) * (v * dt);
+                cue
+            })
+            .collect();
+        let flips = cues
+            .windows(2)
+            .filter(|w| {
+                matches!(
+                    (w[0], w[1]),
+                    (Cue::TurnLeft, Cue::TurnRight) | (Cue::TurnRight, Cue::TurnLeft)
+                )
+            })
+            .count();
+        // Without it: a flip every 0.3 s to the end, never arrived.
+        assert!(flips < 10, "{flips} flips: {cues:?}");
+        assert!(cues.contains(&Cue::Arrived), "{cues:?}");
     }
 
     #[test]
