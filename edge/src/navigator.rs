@@ -2764,8 +2764,22 @@ mod tests {
         heading_deg: f64,
         frames: usize,
     ) -> Vec<Cue> {
+        walk_as_the_model_late(nav, (rgb, depth), start, heading_deg, frames, 0)
+    }
+
+    /// [`walk_as_the_model`], with the user's turns coming `late_frames`
+    /// frames after the model's (a person slower than the model).
+    fn walk_as_the_model_late(
+        nav: &mut Navigator,
+        (rgb, depth): (&[u8], &[u16]),
+        start: Vector2<f64>,
+        heading_deg: f64,
+        frames: usize,
+        late_frames: usize,
+    ) -> Vec<Cue> {
         let dt = 1.0 / 30.0;
         let (mut at, mut heading) = (start, heading_deg.to_radians());
+        let mut turns = std::collections::VecDeque::from(vec![0.0; late_frames]);
         (0..frames)
             .map(|f| {
                 let t = f as f64 * dt;
@@ -2776,7 +2790,8 @@ mod tests {
                     0.0,
                 );
                 let cue = nav.step(&posed(t, rgb, depth, pose)).cue;
-                heading += nav.cues.model_rotation(t, t + dt);
+                turns.push_back(nav.cues.model_rotation(t, t + dt));
+                heading += turns.pop_front().expect("queued");
                 let v = nav.cues.model_speed_at(t + dt);
                 at += Vector2::new(heading.cos(), heading.sin()) * (v * dt);
                 cue
@@ -2869,27 +2884,14 @@ mod tests {
         };
         let (mut nav, rgb, depth, _) = on_known_floor_with(navigator_with(config), &obstacles);
         nav.set_goal(Vector2::new(1.0, 4.95));
-        let dt = 1.0 / 30.0;
-        let mut heading = 173f64.to_radians();
-        let mut at = Vector2::new(2.894, 4.990);
-        let mut turns = std::collections::VecDeque::from([0.0; 6]);
-        let cues: Vec<Cue> = (0..300)
-            .map(|f| {
-                let t = f as f64 * dt;
-                let pose = world_from_camera(
-                    Vector3::new(at.x, at.y, 1.6),
-                    heading,
-                    15f64.to_radians(),
-                    0.0,
-                );
-                let cue = nav.step(&posed(t, &rgb, &depth, pose)).cue;
-                turns.push_back(nav.cues.model_rotation(t, t + dt));
-                heading += turns.pop_front().expect("lagged");
-                let v = nav.cues.model_speed_at(t + dt);
-                at += Vector2::new(heading.cos(), heading.sin()) * (v * dt);
-                cue
-            })
-            .collect();
+        let cues = walk_as_the_model_late(
+            &mut nav,
+            (&rgb, &depth),
+            Vector2::new(2.894, 4.990),
+            173.0,
+            300,
+            6,
+        );
         let flips = cues
             .windows(2)
             .filter(|w| {
