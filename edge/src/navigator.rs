@@ -1015,16 +1015,38 @@ impl Navigator {
         // the spot to it): the camera sees neither the floor within about
         // 2 m nor, with the head up, what stands below it nearer than about
         // 1.5 m, and the first steps go through there.
+        // The sweep is the hidden-floor scan's (below), and where it is no
+        // shorter it counts as that scan too, for this place and
+        // direction: another at once would see what this one saw (the
+        // floor within about 1 m stays out of view, so such a scan runs to
+        // its time limit). Measured (office, 20 pairs, seed 1): the
+        // start's last Stop & Scan took 3.1 s on average for a 2 s scan,
+        // the hidden-floor scan following it.
+        let walking = heading + self.cues.last_pending_rotation();
         if out.cue == Cue::Straight
             && let Some(scan) = &mut self.start_scan
         {
-            let until = *scan.get_or_insert(t_s + self.config.start_scan_s);
+            let until = match *scan {
+                Some(until) => until,
+                None => {
+                    // (Where the user turns away from it before it ends,
+                    // the next Straight brings a hidden-floor scan.)
+                    let start_s = self.config.start_scan_s;
+                    if self
+                        .config
+                        .hidden_floor_scan
+                        .is_some_and(|h| start_s >= h.scan_s)
+                    {
+                        self.hidden_scan_at = Some((position, along(walking)));
+                    }
+                    *scan.insert(t_s + start_s)
+                }
+            };
             if t_s < until {
                 return Some(StopReason::MapUnknownAhead);
             }
             self.start_scan = None;
         }
-        let walking = heading + self.cues.last_pending_rotation();
         if self.hidden_floor_scan(t_s, position, along(walking), out.cue == Cue::Straight) {
             return Some(StopReason::MapUnknownAhead);
         }
@@ -2035,15 +2057,16 @@ mod tests {
 
     /// Floor no frame has seen, the footprint of a bin (x 5.4-5.8 m, y
     /// 4.8-5.2 m) 0.4 m ahead of the user at (5, 5) on otherwise known
-    /// floor, the goal 10 m straight ahead: the cues for 3 s, with the
-    /// patch seen (observed free) from frame `seen_at` on.
+    /// floor, the goal 10 m straight ahead: the cues for `frames` frames,
+    /// with the patch seen (observed free) from frame `seen_at` on.
     fn cues_before_hidden_floor(
-        scan: Option<HiddenFloorScan>,
+        (start_scan_s, scan): (f64, Option<HiddenFloorScan>),
+        frames: usize,
         seen_at: usize,
         replan_at: usize,
     ) -> Vec<(Cue, Option<StopReason>)> {
         let (mut nav, k, pose) = navigator_with(NavigatorConfig {
-            start_scan_s: 0.0,
+            start_scan_s,
             hidden_floor_scan: scan,
             ..NavigatorConfig::default()
         });
@@ -2052,7 +2075,7 @@ mod tests {
         let bin = |i: usize, j: usize| (108..116).contains(&i) && (96..104).contains(&j);
         observe_free(&mut nav, |i, j| !bin(i, j));
         nav.set_goal(Vector2::new(15.0, 5.0));
-        (0..90)
+        (0..frames)
             .map(|f| {
                 if f == replan_at {
                     // The plan turns 40 degrees left (a new goal, the
@@ -2077,7 +2100,7 @@ mod tests {
         // Never seen: the whole scan (the user already stands: the
         // reaction time, then the sweep), then on: one scan per place, not
         // a user held there for good.
-        let cues = cues_before_hidden_floor(Some(config), usize::MAX, usize::MAX);
+        let cues = cues_before_hidden_floor((0.0, Some(config)), 90, usize::MAX, usize::MAX);
         let scan_s = CueConfig::default().reaction_s + config.scan_s;
         let frames = (scan_s * 30.0).round() as usize;
         assert!(cues[..frames - 1].iter().all(|c| *c == scan), "{cues:?}");
@@ -2090,7 +2113,7 @@ mod tests {
         // Seen at frame 15 (the head tilted down): the scan ends there
         // (Straight until the stall check's 1.5 s: the test's user does
         // not move).
-        let cues = cues_before_hidden_floor(Some(config), 15, usize::MAX);
+        let cues = cues_before_hidden_floor((0.0, Some(config)), 90, 15, usize::MAX);
         assert!(cues[..15].iter().all(|c| *c == scan), "{cues:?}");
         assert!(
             cues[15..55].iter().all(|c| c.0 == Cue::Straight),
@@ -2098,12 +2121,29 @@ mod tests {
         );
         // A turn cued during the scan does not end it (the head would
         // leave the floor it scans); the turn comes when the scan is over.
-        let cues = cues_before_hidden_floor(Some(config), usize::MAX, 20);
+        let cues = cues_before_hidden_floor((0.0, Some(config)), 90, usize::MAX, 20);
         assert!(cues[..frames - 1].iter().all(|c| *c == scan), "{cues:?}");
         assert_eq!(cues[frames + 1].0, Cue::TurnLeft, "{cues:?}");
         // Without the scan, Straight from the first frame (to the stall).
-        let cues = cues_before_hidden_floor(None, usize::MAX, usize::MAX);
+        let cues = cues_before_hidden_floor((0.0, None), 90, usize::MAX, usize::MAX);
         assert!(cues[..40].iter().all(|c| c.0 == Cue::Straight), "{cues:?}");
+    }
+
+    #[test]
+    fn the_start_scan_is_the_hidden_floor_scan_of_its_place() {
+        // The start's scan, 2 s, with the patch ahead never seen (the
+        // floor within 1 m is out of view even with the head down): then
+        // on, not a hidden-floor scan of the same floor from the same
+        // place straight after it.
+        let start = (Cue::StopScan, Some(StopReason::MapUnknownAhead));
+        let scan = Some(HiddenFloorScan::default());
+        // (Straight until the stall check's 1.5 s: the test's user does
+        // not move.)
+        let cues = cues_before_hidden_floor((2.0, scan), 100, usize::MAX, usize::MAX);
+        assert!(cues[..60].iter().all(|c| *c == start), "{cues:?}");
+        assert!(cues[61..].iter().all(|c| c.0 == Cue::Straight), "{cues:?}");
+        // (A turn during it leaves the new way due a scan of its own: the
+        // hidden-floor scan's turn rule, tested below.)
     }
 
     #[test]
