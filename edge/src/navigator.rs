@@ -105,7 +105,10 @@ pub struct NavigatorConfig {
     /// turns from rest on the spot, a scan before the turn left unseen
     /// what stood below the view on the way: from the course's water
     /// fountain (0.95 m tall, 0.5 m beside the start), Straight toward it
-    /// on 39 frames and a collision, on both trips from there.
+    /// on 39 frames and a collision, on both trips from there. No shorter
+    /// than the hidden-floor scan's sweep ([`HiddenFloorScan::scan_s`]),
+    /// it counts as that scan of its place and direction, so the user is
+    /// not held for a second look at the same floor.
     pub start_scan_s: f64,
     /// Stop & Scan where the floor the body is about to walk over holds a
     /// patch no frame has seen, wide enough to hide an obstacle
