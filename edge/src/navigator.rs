@@ -397,6 +397,8 @@ pub struct Navigator {
     /// Whether the heading is unsure since frames were lost, until the
     /// walls show it back on the axes ([`HeadingFromWalls::unsure_limit_rad`]).
     heading_unsure: bool,
+    /// The cell the user stood in at the last plan ([`Navigator::user_cell`]).
+    user_cell: Option<(usize, usize)>,
 }
 
 impl Navigator {
@@ -452,6 +454,7 @@ impl Navigator {
             veering: None,
             gravity: config.gravity_levelling.map(GravityLevelling::new),
             heading_unsure: false,
+            user_cell: None,
         }
     }
 
@@ -778,7 +781,9 @@ impl Navigator {
             return Some(StopReason::NoGoal);
         };
         let goal = self.goal_cell(goal_m)?;
-        let start = self.start_cell(position)?;
+        let here = self.user_cell(position)?;
+        self.user_cell = Some(here);
+        let start = self.start_cell(here);
         if self.planned && self.planner.goal() != Some(goal) {
             self.planned = false;
         }
@@ -834,9 +839,31 @@ impl Navigator {
     /// wall, a chair and what the body touched), the nearest unblocked cell
     /// within [`START_SNAP_M`]: the user stands there, so the way out is
     /// walkable, and a plan from a blocked cell would find no path.
-    fn start_cell(&self, position: Vector2<f64>) -> Option<(usize, usize)> {
+    fn start_cell(&self, here: (usize, usize)) -> (usize, usize) {
+        self.nearest_unblocked(here, START_SNAP_M).unwrap_or(here)
+    }
+
+    /// The cell the user stands in, with hysteresis: the last plan's cell
+    /// while `position` stays within [`USER_CELL_HYSTERESIS_M`] of it. A
+    /// user standing on a cell's edge (turning on the spot) has an estimate
+    /// that jitters across it by a millimetre from frame to frame; without
+    /// the hysteresis the path's first cell, and with it the visibility of
+    /// the waypoint candidates (judged from there), flipped with it.
+    /// Measured (course, Door 1 -> Door 2, seed 1): standing at x = 6.500,
+    /// the waypoint swapped between one at the feet and one 0.59 m east
+    /// every frame or two, and the turns flipped ten times in 1.5 s.
+    fn user_cell(&self, position: Vector2<f64>) -> Option<(usize, usize)> {
         let here = self.gtm.cell_of(position)?;
-        Some(self.nearest_unblocked(here, START_SNAP_M).unwrap_or(here))
+        if let Some(last) = self.user_cell
+            && last != here
+        {
+            let half = 0.5 * self.gtm.cell_m() + USER_CELL_HYSTERESIS_M;
+            let d = position - self.gtm.centre(last);
+            if d.x.abs() <= half && d.y.abs() <= half {
+                return Some(last);
+            }
+        }
+        Some(here)
     }
 
     /// The cell the plan leads to: the goal's own cell, or, when that is
@@ -1589,6 +1616,11 @@ pub const GOAL_SNAP_M: f64 = 0.75;
 /// blocked, m (twice the body radius).
 pub const START_SNAP_M: f64 = 0.5;
 
+/// How far beyond the edge of the cell the user stood in at the last plan
+/// the user may stand and still count as standing in it, m: ten times the
+/// estimate's jitter standing still (about 1 mm), a fifth of a 5 cm cell.
+pub const USER_CELL_HYSTERESIS_M: f64 = 0.01;
+
 /// Straight for this long without moving means blocked, s (a walking
 /// person covers a metre in that time).
 const STALL_S: f64 = 1.5;
@@ -2130,6 +2162,27 @@ mod tests {
         // Without the scan, Straight from the first frame (to the stall).
         let cues = cues_before_hidden_floor((0.0, None), 90, usize::MAX, usize::MAX);
         assert!(cues[..40].iter().all(|c| c.0 == Cue::Straight), "{cues:?}");
+    }
+
+    #[test]
+    fn a_user_standing_on_a_cells_edge_keeps_the_paths_first_cell() {
+        // x = 5.0 m is the edge between cells 99 and 100; the estimate of a
+        // user standing there jitters across it by a millimetre.
+        let (mut nav, rgb, depth, pose) = on_known_floor(&[]);
+        nav.set_goal(Vector2::new(15.0, 7.0));
+        let at = |x: f64| along_x(pose, x);
+        let mut firsts = Vec::new();
+        for f in 0..30 {
+            let x = if f % 2 == 0 { 5.001 } else { 4.999 };
+            nav.step(&posed(f as f64 / 30.0, &rgb, &depth, at(x)));
+            firsts.push(nav.path()[0]);
+        }
+        assert!(firsts.iter().all(|&c| c == firsts[0]), "{firsts:?}");
+        // A step beyond the hysteresis moves it.
+        let last = firsts[0];
+        let x = if last.0 == 100 { 4.985 } else { 5.015 };
+        nav.step(&posed(1.0, &rgb, &depth, at(x)));
+        assert_ne!(nav.path()[0], last);
     }
 
     #[test]
