@@ -329,7 +329,11 @@ impl WaypointSelector {
     /// clear of the proximity alert ([`ProximityAlert::approach_is_clear`],
     /// up to `reached_m` before it, where the next waypoint takes over)
     /// and keeps `approach_margin_m` beyond the blocked band
-    /// ([`MapView::line_keeps_clearance`]); if none keeps the margin, the
+    /// ([`MapView::line_keeps_clearance`]) without lying within `reached_m`
+    /// of the user (a line of no length keeps any margin the user's place
+    /// has, and such a waypoint counts as reached at once: standing in a
+    /// gap's mouth the user turned on the spot between it and the gap);
+    /// if none keeps the margin, the
     /// cheapest whose approach is clear; if no approach is clear, the
     /// cheapest visible one (the alert then
     /// stops the user, as it must). A waypoint whose approach ends with the
@@ -415,7 +419,9 @@ impl WaypointSelector {
                 continue;
             }
             clear.get_or_insert(cell);
-            if map.line_keeps_clearance(user, centre(cell), need) {
+            if (centre(cell) - user).norm() >= c.reached_m
+                && map.line_keeps_clearance(user, centre(cell), need)
+            {
                 chosen = Some(cell);
                 break;
             }
@@ -463,6 +469,28 @@ mod tests {
                             gtm.observe(i, j, obs);
                         }
                     }
+                }
+            }
+        }
+        with_layers(gtm)
+    }
+
+    /// A 5 m x 3 m map of 5 cm cells, all known: obstacles where
+    /// `is_obstacle(cell)`, floor elsewhere; with its layers.
+    fn known_map(
+        is_obstacle: impl Fn((usize, usize)) -> bool,
+    ) -> (GlobalMap, ChamferMap, PlanningWeights) {
+        let mut gtm = GlobalMap::new(5.0, 3.0, 0.05, FusionRule::default());
+        gtm.begin_update();
+        for j in 0..gtm.height() {
+            for i in 0..gtm.width() {
+                let obs = if is_obstacle((i, j)) {
+                    gtm.rule().hit
+                } else {
+                    gtm.rule().miss
+                };
+                for _ in 0..30 {
+                    gtm.observe(i, j, obs);
                 }
             }
         }
@@ -691,22 +719,11 @@ mod tests {
         // blocked band's 0.30 m, inside the margin's 0.37 m. D1 is the
         // path's end.
         let choose = |posts: &[Vector2<f64>], approach_margin_m: f64| {
-            let mut gtm = GlobalMap::new(5.0, 3.0, 0.05, FusionRule::default());
-            gtm.begin_update();
-            for j in 0..gtm.height() {
-                for i in 0..gtm.width() {
-                    for _ in 0..30 {
-                        gtm.observe(i, j, gtm.rule().miss);
-                    }
-                }
-            }
-            for &p in posts {
-                let (i, j) = gtm.cell_of(p).expect("inside");
-                for _ in 0..30 {
-                    gtm.observe(i, j, gtm.rule().hit);
-                }
-            }
-            let (gtm, chamfer, weights) = with_layers(gtm);
+            let post_cells: Vec<_> = posts
+                .iter()
+                .map(|&p| ((p.x / 0.05) as usize, (p.y / 0.05) as usize))
+                .collect();
+            let (gtm, chamfer, weights) = known_map(|cell| post_cells.contains(&cell));
             let map = MapView {
                 gtm: &gtm,
                 chamfer: &chamfer,
@@ -747,6 +764,40 @@ mod tests {
         let (w, clear, roomy, _) = choose(&both, margin);
         assert_eq!(w, plain);
         assert!(clear && !roomy);
+    }
+
+    #[test]
+    fn a_waypoint_at_the_feet_does_not_win_for_its_margin_over_a_clear_one_ahead() {
+        // A wall across the floor at y 1.20-1.40 m with a 0.7 m gap
+        // (x 2.00-2.70 m); the user stands 0.45 m before the gap, facing
+        // it, and the plan ends in it. No line into the gap keeps the
+        // margin (its middle is 0.35 m from each side), but a line to a
+        // cell at the user's feet, in the open, does.
+        let (gtm, chamfer, weights) =
+            known_map(|(i, j)| (24..28).contains(&j) && !(40..54).contains(&i));
+        let map = MapView {
+            gtm: &gtm,
+            chamfer: &chamfer,
+            weights: &weights,
+            alert: &ALERT,
+        };
+        let user = gtm.centre((46, 17));
+        let path: Vec<_> = (17..=26).map(|j| (46, j)).collect();
+        let config = WaypointConfig::default();
+        let roomy = weights.blocked_within_m(0.05) + config.approach_margin_m;
+        // The scene: a visible cell at the feet keeps the margin.
+        let feet = gtm.centre((46, 19));
+        assert!(map.visible(path[0], (46, 19), user, config.blind_radius_m));
+        assert!(map.line_keeps_clearance(user, feet, roomy));
+        let mut sel = WaypointSelector::new(config);
+        assert_eq!(sel.select(&map, &path, user, 0.0, &|_| 0.0), Selection::New);
+        let w = sel.current().expect("chosen");
+        // The waypoint is ahead, in the gap, on a clear approach: one at
+        // the feet counts as reached at once, and the user turned on the
+        // spot between it and the gap (course, Water fountain -> Entrance).
+        assert!((w.at - user).norm() >= config.reached_m, "{w:?}");
+        assert!(w.at.y >= 1.2, "{w:?}");
+        assert!(ALERT.approach_is_clear(&gtm, &chamfer, user, w.at, config.reached_m));
     }
 
     #[test]
