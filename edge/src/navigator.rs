@@ -696,6 +696,12 @@ impl Navigator {
         {
             out.cue = self.veer(frame.t_s, away);
         }
+        if refused
+            && out.cue == Cue::Straight
+            && self.retake_band_reference(frame.t_s, position, heading)
+        {
+            refused = false;
+        }
         // A Straight walked inside the hysteresis band, off the waypoint's
         // line, can be unsafe where the line itself is not (a gap's edge
         // ahead): turn toward the waypoint then, if that is clear, rather
@@ -1244,6 +1250,42 @@ impl Navigator {
         });
     }
 
+    /// For a user standing inside the blocked band whose Straight is
+    /// refused against the reference taken where they entered it: takes
+    /// the reference again where they stand, if the Straight keeps within
+    /// [`MOTION_TOLERANCE_M`] of that (a walk along the obstacle's face,
+    /// not toward it) and the new reference is no nearer than
+    /// [`BAND_RETAKE_LIMIT_M`] short of the band's edge; whether it did.
+    /// (In a lane whose mapped middle lies 3-4 cm off the user's line, the
+    /// reference taken at the mouth refused every Straight by a few
+    /// millimetres, and the veer away and the turn back toward the
+    /// waypoint alternated every 0.3 s for 22 s: course, Entrance -> Door
+    /// 1, seed 2.) Only from rest: a walking user's refusals are answered
+    /// by veers, and each take lets the user 1 cm nearer at most.
+    fn retake_band_reference(&mut self, t_s: f64, position: Vector2<f64>, heading: f64) -> bool {
+        let Some(reference) = self.band_reference_m else {
+            return false;
+        };
+        let Some(here) = self.chamfer.clearance_at(&self.gtm, position) else {
+            return false;
+        };
+        let edge = self.weights.blocked_within_m(self.gtm.cell_m());
+        let retake = here < reference
+            && here >= edge - BAND_RETAKE_LIMIT_M
+            && self.cues.model_speed_at(t_s) <= VEER_WALKING_MPS
+            && self.motion_is_clear_above(
+                t_s,
+                position,
+                heading,
+                Cue::Straight,
+                here - MOTION_TOLERANCE_M,
+            );
+        if retake {
+            self.band_reference_m = Some(here);
+        }
+        retake
+    }
+
     /// The least clearance a cue's motion may bring the body's centre to,
     /// m: [`MOTION_TOLERANCE_M`] (the map's noise along a wall) short of
     /// the blocked band's edge, or of the user's reference inside it
@@ -1509,6 +1551,13 @@ pub const CLEAR_FACING_STEP_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 /// edge, or where the user entered the band), m: the mapped face of a
 /// straight wall wanders by a fraction of a cell along it.
 pub const MOTION_TOLERANCE_M: f64 = 0.01;
+
+/// Where a standing user's Straight is refused against the band reference
+/// taken where they entered the blocked band, the reference is taken again
+/// where they stand, but no nearer an obstacle than this short of the
+/// band's edge, m: with [`MOTION_TOLERANCE_M`], the motion check's floor
+/// then stays 3 cm inside the band at most.
+pub const BAND_RETAKE_LIMIT_M: f64 = 0.02;
 
 /// A veer away from a refused Straight, given to a walking user, goes on,
 /// frame after frame, until Straight clears the motion check's floor by
@@ -1942,6 +1991,27 @@ mod tests {
         obstacles: &[Vector2<f64>],
     ) -> (Navigator, Vec<u8>, Vec<u16>, Isometry3<f64>) {
         on_known_floor_with(navigator(), obstacles)
+    }
+
+    /// [`on_known_floor`] with neither the start scan nor hidden-floor
+    /// scans: a user already under way.
+    fn on_known_floor_without_scans(
+        obstacles: &[Vector2<f64>],
+    ) -> (Navigator, Vec<u8>, Vec<u16>, Isometry3<f64>) {
+        let config = NavigatorConfig {
+            start_scan_s: 0.0,
+            hidden_floor_scan: None,
+            ..NavigatorConfig::default()
+        };
+        on_known_floor_with(navigator_with(config), obstacles)
+    }
+
+    /// The centres of a block of `cols` x `rows` mapped cells, 5 cm
+    /// apart, the first at `first`.
+    fn cell_block(first: Vector2<f64>, cols: usize, rows: usize) -> Vec<Vector2<f64>> {
+        (0..rows)
+            .flat_map(|j| (0..cols).map(move |i| first + Vector2::new(i as f64, j as f64) * 0.05))
+            .collect()
     }
 
     /// Observes free, 10 times each, the cells of the known-floor band
@@ -2814,13 +2884,7 @@ mod tests {
         // chamfer's steps), and standing still would change nothing: the
         // same Straight refused, and stopped, again and again. The cue is
         // a turn to the left (away from the wall), not Stop & Scan.
-        let config = NavigatorConfig {
-            start_scan_s: 0.0,
-            hidden_floor_scan: None,
-            ..NavigatorConfig::default()
-        };
-        let (mut nav, rgb, depth, mut pose) =
-            on_known_floor_with(navigator_with(config), &wandering_wall());
+        let (mut nav, rgb, depth, mut pose) = on_known_floor_without_scans(&wandering_wall());
         let here = Vector2::new(4.99, 5.105);
         (pose.translation.x, pose.translation.y) = (here.x, here.y);
         nav.set_goal(Vector2::new(
@@ -2909,12 +2973,7 @@ mod tests {
         let wall: Vec<_> = (0..300)
             .map(|k| Vector2::new(0.025 + k as f64 * 0.05, 4.725))
             .collect();
-        let config = NavigatorConfig {
-            start_scan_s: 0.0,
-            hidden_floor_scan: None,
-            ..NavigatorConfig::default()
-        };
-        let (mut nav, rgb, depth, _) = on_known_floor_with(navigator_with(config), &wall);
+        let (mut nav, rgb, depth, _) = on_known_floor_without_scans(&wall);
         nav.set_goal(Vector2::new(18.0, 5.045 - 14.0 * 1.5f64.to_radians().tan()));
         let cues = walk_as_the_model(
             &mut nav,
@@ -2945,6 +3004,18 @@ mod tests {
         assert!(cues.iter().all(|&c| c != Cue::StopScan), "{cues:?}");
     }
 
+    /// How often the cues go from one turn straight to the other.
+    fn turn_flips(cues: &[Cue]) -> usize {
+        cues.windows(2)
+            .filter(|w| {
+                matches!(
+                    (w[0], w[1]),
+                    (Cue::TurnLeft, Cue::TurnRight) | (Cue::TurnRight, Cue::TurnLeft)
+                )
+            })
+            .count()
+    }
+
     #[test]
     fn a_turn_that_will_pass_the_waypoint_in_a_lane_is_not_answered_by_the_opposite_turn() {
         // The course's entrance lane, 4 m north (on the test's known
@@ -2965,20 +3036,8 @@ mod tests {
         let mut obstacles: Vec<_> = (12..100)
             .map(|k| Vector2::new(0.025 + k as f64 * 0.05, 4.575))
             .collect();
-        for j in 0..9 {
-            for i in 0..9 {
-                obstacles.push(Vector2::new(
-                    2.425 + i as f64 * 0.05,
-                    5.275 + j as f64 * 0.05,
-                ));
-            }
-        }
-        let config = NavigatorConfig {
-            start_scan_s: 0.0,
-            hidden_floor_scan: None,
-            ..NavigatorConfig::default()
-        };
-        let (mut nav, rgb, depth, _) = on_known_floor_with(navigator_with(config), &obstacles);
+        obstacles.extend(cell_block(Vector2::new(2.425, 5.275), 9, 9));
+        let (mut nav, rgb, depth, _) = on_known_floor_without_scans(&obstacles);
         nav.set_goal(Vector2::new(1.0, 4.95));
         let cues = walk_as_the_model_late(
             &mut nav,
@@ -2988,18 +3047,52 @@ mod tests {
             300,
             6,
         );
-        let flips = cues
-            .windows(2)
-            .filter(|w| {
-                matches!(
-                    (w[0], w[1]),
-                    (Cue::TurnLeft, Cue::TurnRight) | (Cue::TurnRight, Cue::TurnLeft)
-                )
-            })
-            .count();
+        let flips = turn_flips(&cues);
         // Without it: a flip every 0.3 s to the end, never arrived.
         assert!(flips < 10, "{flips} flips: {cues:?}");
         assert!(cues.contains(&Cue::Arrived), "{cues:?}");
+    }
+
+    #[test]
+    fn a_standing_user_whose_lane_is_off_the_band_reference_walks_on_down_it() {
+        // The course's entrance lane as the map held it (Entrance -> Door
+        // 1, seed 2), 4 m north: the wall's cells in rows y = 4.575 and
+        // 4.625, the chair's from y = 5.275 north at x 2.375-2.875, the
+        // lane's mapped middle at y = 4.95. The user stands in its west
+        // mouth at (2.3532, 4.9914), 4 cm north of the middle and 2 cm
+        // before the chair's corner cell, facing 0.63 degrees south of
+        // east; the goal is beyond the lane. They entered the blocked band
+        // at a clearance of 0.2994 m, the motion check's reference, and
+        // along the chair's face a Straight keeps 0.2836 m: every Straight
+        // was refused by a few millimetres, the veer away from the chair
+        // and the turn back toward the waypoint alternated every 0.3 s,
+        // and the user stood there 22 s. Taken again where the user
+        // stands, the reference lets them walk on down the lane.
+        let mut obstacles = Vec::new();
+        for k in 0..400 {
+            obstacles.push(Vector2::new(0.025 + k as f64 * 0.05, 4.575));
+            obstacles.push(Vector2::new(0.025 + k as f64 * 0.05, 4.625));
+        }
+        obstacles.extend(cell_block(Vector2::new(2.375, 5.275), 11, 90));
+        // A user turning 0.1 s and 0.3 s later than the model (without the
+        // change: 39 and 38 flips between left and right in 15 s, never
+        // arrived).
+        for late_frames in [3, 9] {
+            let (mut nav, rgb, depth, _) = on_known_floor_without_scans(&obstacles);
+            nav.set_goal(Vector2::new(4.48, 5.22));
+            nav.band_reference_m = Some(0.2994);
+            let cues = walk_as_the_model_late(
+                &mut nav,
+                (&rgb, &depth),
+                Vector2::new(2.3532, 4.9914),
+                -0.629,
+                450,
+                late_frames,
+            );
+            let flips = turn_flips(&cues);
+            assert!(flips < 10, "{late_frames}: {flips} flips: {cues:?}");
+            assert!(cues.contains(&Cue::Arrived), "{late_frames}: {cues:?}");
+        }
     }
 
     #[test]
