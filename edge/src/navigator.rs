@@ -2443,6 +2443,43 @@ mod tests {
     }
 
     #[test]
+    fn a_band_reference_is_taken_again_only_by_a_standing_user_along_a_face_within_the_limit() {
+        // A straight wall's cells at y = 4.725; the user's reference was
+        // taken 5 mm further out, where they entered the blocked band.
+        let wall: Vec<_> = (0..80)
+            .map(|k| Vector2::new(3.025 + k as f64 * 0.05, 4.725))
+            .collect();
+        let (mut nav, ..) = on_known_floor(&wall);
+        let edge = nav.weights.blocked_within_m(nav.gtm.cell_m());
+        let clearance = |nav: &Navigator, at: Vector2<f64>| {
+            nav.chamfer.clearance_at(&nav.gtm, at).expect("on the map")
+        };
+        let along = Vector2::new(5.0, 4.725 + edge - 0.01);
+        let here = clearance(&nav, along);
+        assert!(here < edge && here > edge - BAND_RETAKE_LIMIT_M, "{here}");
+        let entered = Some(here + 0.005);
+        // Standing, facing along the wall: taken where they stand.
+        nav.band_reference_m = entered;
+        assert!(nav.retake_band_reference(0.0, along, 0.0));
+        assert_eq!(nav.band_reference_m, Some(here));
+        // Facing the wall, the Straight comes nearer by more than the
+        // tolerance: kept.
+        nav.band_reference_m = entered;
+        assert!(!nav.retake_band_reference(0.0, along, -std::f64::consts::FRAC_PI_2));
+        assert_eq!(nav.band_reference_m, entered);
+        // Deeper in the band than the limit: kept.
+        let deep = Vector2::new(5.0, 4.725 + edge - BAND_RETAKE_LIMIT_M - 0.005);
+        nav.band_reference_m = Some(clearance(&nav, deep) + 0.005);
+        assert!(!nav.retake_band_reference(0.0, deep, 0.0));
+        // Walking (a Straight given 1.5 s before): kept.
+        nav.band_reference_m = entered;
+        assert_eq!(nav.cues.steer_predicted(0.0, 0.0), Cue::Straight);
+        assert!(nav.cues.model_speed_at(1.5) > VEER_WALKING_MPS);
+        assert!(!nav.retake_band_reference(1.5, along, 0.0));
+        assert_eq!(nav.band_reference_m, entered);
+    }
+
+    #[test]
     fn inside_the_blocked_band_the_tolerance_does_not_creep_the_user_nearer() {
         // Along a straight wall (cells at y = 4.725), a user inside the band
         // moves nearer 4 mm per frame, then away and back: the floor the
