@@ -696,6 +696,10 @@ impl Navigator {
         {
             out.cue = self.veer(frame.t_s, away);
         }
+        // A standing user refused a Straight along a face, against where
+        // they entered the blocked band, is held to where they stand
+        // instead (within a limit); in a lane's mouth the veer away and
+        // the turn back toward the waypoint only alternated.
         if refused
             && out.cue == Cue::Straight
             && self.retake_band_reference(frame.t_s, position, heading)
