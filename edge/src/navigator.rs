@@ -670,7 +670,7 @@ impl Navigator {
         // of Straight; this follows the way the user will move on any
         // cue, turns' arcs included).
         let moving = matches!(out.cue, Cue::Straight | Cue::TurnLeft | Cue::TurnRight);
-        self.note_band_reference(position);
+        let clearance = self.note_band_reference(position);
         let mut refused = stop.is_none()
             && self.config.motion_check
             && moving
@@ -684,7 +684,7 @@ impl Navigator {
             && self.config.motion_check
             && out.cue == Cue::Straight
             && self.cues.model_speed_at(frame.t_s) > VEER_WALKING_MPS
-            && let Some(here) = self.chamfer.clearance_at(&self.gtm, position)
+            && let Some(here) = clearance
             && !self.motion_is_clear_above(
                 frame.t_s,
                 position,
@@ -702,7 +702,8 @@ impl Navigator {
         // the turn back toward the waypoint only alternated.
         if refused
             && out.cue == Cue::Straight
-            && self.retake_band_reference(frame.t_s, position, heading)
+            && let Some(here) = clearance
+            && self.retake_band_reference(frame.t_s, position, heading, here)
         {
             refused = false;
         }
@@ -1241,36 +1242,41 @@ impl Navigator {
     /// [`MOTION_TOLERANCE_M`] (the map moved the obstacle, or the user
     /// moved unlike the model). Fixed while the user stays in the band, so
     /// that the tolerance cannot creep them nearer frame by frame. Once per
-    /// frame, before the check.
-    fn note_band_reference(&mut self, position: Vector2<f64>) {
-        let Some(here) = self.chamfer.clearance_at(&self.gtm, position) else {
-            return;
-        };
+    /// frame, before the check; the map's clearance at `position`, m
+    /// (`None` off the map).
+    fn note_band_reference(&mut self, position: Vector2<f64>) -> Option<f64> {
+        let here = self.chamfer.clearance_at(&self.gtm, position)?;
         let edge = self.weights.blocked_within_m(self.gtm.cell_m());
         self.band_reference_m = (here < edge).then(|| {
             self.band_reference_m
                 .filter(|&r| here >= r - MOTION_TOLERANCE_M)
                 .unwrap_or(here)
         });
+        Some(here)
     }
 
-    /// For a user standing inside the blocked band whose Straight is
-    /// refused against the reference taken where they entered it: takes
-    /// the reference again where they stand, if the Straight keeps within
-    /// [`MOTION_TOLERANCE_M`] of that (a walk along the obstacle's face,
-    /// not toward it) and the new reference is no nearer than
-    /// [`BAND_RETAKE_LIMIT_M`] short of the band's edge; whether it did.
+    /// For a user standing inside the blocked band (the map's clearance
+    /// `here`, m, as [`Navigator::note_band_reference`] found it this
+    /// frame) whose Straight is refused against the reference taken where
+    /// they entered it: takes the reference again where they stand, if
+    /// the Straight keeps within [`MOTION_TOLERANCE_M`] of that (a walk
+    /// along the obstacle's face, not toward it) and the new reference is
+    /// no nearer than [`BAND_RETAKE_LIMIT_M`] short of the band's edge;
+    /// whether it did.
     /// (In a lane whose mapped middle lies 3-4 cm off the user's line, the
     /// reference taken at the mouth refused every Straight by a few
     /// millimetres, and the veer away and the turn back toward the
     /// waypoint alternated every 0.3 s for 22 s: course, Entrance -> Door
     /// 1, seed 2.) Only from rest: a walking user's refusals are answered
     /// by veers, and each take lets the user 1 cm nearer at most.
-    fn retake_band_reference(&mut self, t_s: f64, position: Vector2<f64>, heading: f64) -> bool {
+    fn retake_band_reference(
+        &mut self,
+        t_s: f64,
+        position: Vector2<f64>,
+        heading: f64,
+        here: f64,
+    ) -> bool {
         let Some(reference) = self.band_reference_m else {
-            return false;
-        };
-        let Some(here) = self.chamfer.clearance_at(&self.gtm, position) else {
             return false;
         };
         let edge = self.weights.blocked_within_m(self.gtm.cell_m());
@@ -2407,6 +2413,16 @@ mod tests {
         );
     }
 
+    /// A straight wall's cells, x 3-7 m in a row at y = 4.725.
+    fn straight_wall() -> Vec<Vector2<f64>> {
+        cell_block(Vector2::new(3.025, 4.725), 80, 1)
+    }
+
+    /// The map's clearance at `at`, m.
+    fn clearance(nav: &Navigator, at: Vector2<f64>) -> f64 {
+        nav.chamfer.clearance_at(&nav.gtm, at).expect("on the map")
+    }
+
     /// A wall mapped along x at y = 4.725 (cell centres), two cells nearer
     /// (y = 4.825) from x = 5 on: a mapped face that wanders, as a real
     /// one does.
@@ -2433,7 +2449,7 @@ mod tests {
         let at = Vector2::new(4.997, 5.02);
         let standing_in_the_band = |before: Cue| {
             let (mut nav, ..) = on_known_floor(&wandering_wall());
-            let here = nav.chamfer.clearance_at(&nav.gtm, at).expect("on the map");
+            let here = clearance(&nav, at);
             assert!(here < 0.3 && here > 0.2, "{here}");
             nav.note_band_reference(at);
             cued_for_two_seconds(&mut nav, before);
@@ -2450,36 +2466,30 @@ mod tests {
     fn a_band_reference_is_taken_again_only_by_a_standing_user_along_a_face_within_the_limit() {
         // A straight wall's cells at y = 4.725; the user's reference was
         // taken 5 mm further out, where they entered the blocked band.
-        let wall: Vec<_> = (0..80)
-            .map(|k| Vector2::new(3.025 + k as f64 * 0.05, 4.725))
-            .collect();
-        let (mut nav, ..) = on_known_floor(&wall);
+        let (mut nav, ..) = on_known_floor(&straight_wall());
         let edge = nav.weights.blocked_within_m(nav.gtm.cell_m());
-        let clearance = |nav: &Navigator, at: Vector2<f64>| {
-            nav.chamfer.clearance_at(&nav.gtm, at).expect("on the map")
-        };
         let along = Vector2::new(5.0, 4.725 + edge - 0.01);
         let here = clearance(&nav, along);
         assert!(here < edge && here > edge - BAND_RETAKE_LIMIT_M, "{here}");
         let entered = Some(here + 0.005);
         // Standing, facing along the wall: taken where they stand.
         nav.band_reference_m = entered;
-        assert!(nav.retake_band_reference(0.0, along, 0.0));
+        assert!(nav.retake_band_reference(0.0, along, 0.0, here));
         assert_eq!(nav.band_reference_m, Some(here));
         // Facing the wall, the Straight comes nearer by more than the
         // tolerance: kept.
         nav.band_reference_m = entered;
-        assert!(!nav.retake_band_reference(0.0, along, -std::f64::consts::FRAC_PI_2));
+        assert!(!nav.retake_band_reference(0.0, along, -std::f64::consts::FRAC_PI_2, here));
         assert_eq!(nav.band_reference_m, entered);
         // Deeper in the band than the limit: kept.
         let deep = Vector2::new(5.0, 4.725 + edge - BAND_RETAKE_LIMIT_M - 0.005);
         nav.band_reference_m = Some(clearance(&nav, deep) + 0.005);
-        assert!(!nav.retake_band_reference(0.0, deep, 0.0));
+        assert!(!nav.retake_band_reference(0.0, deep, 0.0, clearance(&nav, deep)));
         // Walking (a Straight given 1.5 s before): kept.
         nav.band_reference_m = entered;
         assert_eq!(nav.cues.steer_predicted(0.0, 0.0), Cue::Straight);
         assert!(nav.cues.model_speed_at(1.5) > VEER_WALKING_MPS);
-        assert!(!nav.retake_band_reference(1.5, along, 0.0));
+        assert!(!nav.retake_band_reference(1.5, along, 0.0, here));
         assert_eq!(nav.band_reference_m, entered);
     }
 
@@ -2490,19 +2500,15 @@ mod tests {
         // motion check holds them to stays where they entered the band
         // (1 cm short of it), so that no run of moves each within the
         // tolerance takes them further.
-        let wall: Vec<_> = (0..80)
-            .map(|k| Vector2::new(3.025 + k as f64 * 0.05, 4.725))
-            .collect();
-        let (mut nav, ..) = on_known_floor(&wall);
-        let clearance = |nav: &Navigator, y: f64| {
-            let at = Vector2::new(5.0, y);
-            nav.chamfer.clearance_at(&nav.gtm, at).expect("on the map")
-        };
+        let (mut nav, ..) = on_known_floor(&straight_wall());
         nav.note_band_reference(Vector2::new(5.0, 5.2));
         assert_eq!(nav.band_reference_m, None, "outside the band");
         nav.note_band_reference(Vector2::new(5.0, 4.99));
         let entered = nav.motion_floor();
-        assert!((entered - (clearance(&nav, 4.99) - MOTION_TOLERANCE_M)).abs() < 1e-12);
+        assert!(
+            (entered - (clearance(&nav, Vector2::new(5.0, 4.99)) - MOTION_TOLERANCE_M)).abs()
+                < 1e-12
+        );
         for (k, dy) in [0.004, 0.008, -0.01, 0.0, 0.008].into_iter().enumerate() {
             nav.note_band_reference(Vector2::new(5.0, 4.99 - dy));
             assert_eq!(nav.motion_floor(), entered, "frame {k}");
@@ -2512,7 +2518,7 @@ mod tests {
         // by a floor they are already past.
         let y = 4.99 - 0.03;
         nav.note_band_reference(Vector2::new(5.0, y));
-        let here = clearance(&nav, y);
+        let here = clearance(&nav, Vector2::new(5.0, y));
         assert!(here < entered);
         assert!((nav.motion_floor() - (here - MOTION_TOLERANCE_M)).abs() < 1e-12);
     }
@@ -3011,9 +3017,7 @@ mod tests {
         // as Straight cleared the floor at all, three veers of one frame
         // came in 1.2 s, each turning the user 0.2-0.4 degrees, and the
         // user walked on along the floor's edge.)
-        let wall: Vec<_> = (0..300)
-            .map(|k| Vector2::new(0.025 + k as f64 * 0.05, 4.725))
-            .collect();
+        let wall = cell_block(Vector2::new(0.025, 4.725), 300, 1);
         let (mut nav, rgb, depth, _) = on_known_floor_without_scans(&wall);
         nav.set_goal(Vector2::new(18.0, 5.045 - 14.0 * 1.5f64.to_radians().tan()));
         let cues = walk_as_the_model(
@@ -3074,9 +3078,7 @@ mod tests {
         // 2, true pose: 54 s in the lane, to the time limit). Seen as
         // straight ahead, the waypoint leaves the veer away from the chair,
         // and the user walks on down the lane.
-        let mut obstacles: Vec<_> = (12..100)
-            .map(|k| Vector2::new(0.025 + k as f64 * 0.05, 4.575))
-            .collect();
+        let mut obstacles = cell_block(Vector2::new(0.625, 4.575), 88, 1);
         obstacles.extend(cell_block(Vector2::new(2.425, 5.275), 9, 9));
         let (mut nav, rgb, depth, _) = on_known_floor_without_scans(&obstacles);
         nav.set_goal(Vector2::new(1.0, 4.95));
@@ -3109,11 +3111,7 @@ mod tests {
         // and the turn back toward the waypoint alternated every 0.3 s,
         // and the user stood there 22 s. Taken again where the user
         // stands, the reference lets them walk on down the lane.
-        let mut obstacles = Vec::new();
-        for k in 0..400 {
-            obstacles.push(Vector2::new(0.025 + k as f64 * 0.05, 4.575));
-            obstacles.push(Vector2::new(0.025 + k as f64 * 0.05, 4.625));
-        }
+        let mut obstacles = cell_block(Vector2::new(0.025, 4.575), 400, 2);
         obstacles.extend(cell_block(Vector2::new(2.375, 5.275), 11, 90));
         // A user turning 0.1 s and 0.3 s later than the model (without the
         // change: 39 and 38 flips between left and right in 15 s, never
